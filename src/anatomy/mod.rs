@@ -1,0 +1,1 @@
+//! The structure table (paper Table 1) and the default head.
