@@ -1,0 +1,17 @@
+#!/usr/bin/env bash
+# Every test of HeadModel: formatting, lints, the Rust suite (unit, integration and the
+# reproducibility check of the committed default head), and the Python checks.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+echo "== Python venv (tools/requirements.txt)"
+./tools/setup_venv.sh
+echo "== public anatomy inputs -> build/inputs"
+.venv/bin/python tools/export_inputs.py build/inputs
+echo "== cargo fmt --check"
+cargo fmt --all -- --check
+echo "== cargo clippy"
+cargo clippy --workspace --all-targets -- -D warnings
+echo "== cargo test (including the ignored, input-dependent tests)"
+HEADMODEL_INPUTS="$PWD/build/inputs" cargo test --workspace -- --include-ignored
+echo "== pytest"
+.venv/bin/python -m pytest -q tests/python
