@@ -82,18 +82,17 @@ impl<T> Volume<T> {
     ///
     /// Fails if `data.len()` is not `nx·ny·nz`, a dimension is zero, or the affine is
     /// singular or not finite.
-    pub fn from_vec(dims: [usize; 3], affine: Matrix4<f64>, data: Vec<T>) -> Result<Self, ImageError> {
+    pub fn from_vec(
+        dims: [usize; 3],
+        affine: Matrix4<f64>,
+        data: Vec<T>,
+    ) -> Result<Self, ImageError> {
         let n = checked_len(dims)?;
         check_affine(&affine)?;
         if data.len() != n {
             return Err(ImageError::InvalidArgument {
                 name: "data".into(),
-                reason: format!(
-                    "has {} voxels but dims {:?} need {}",
-                    data.len(),
-                    dims,
-                    n
-                ),
+                reason: format!("has {} voxels but dims {:?} need {}", data.len(), dims, n),
             });
         }
         Ok(Self { dims, affine, data })
