@@ -9,14 +9,17 @@
 //!
 //! [`VoxeliseMethod::RayParity`] (the default, used by [`voxelise`] and [`paint_mesh`]) is
 //! exact for closed meshes: the mesh is mapped into the grid's continuous voxel-index space
-//! (`q = A⁻¹·p`; inside-ness is invariant under the affine map), its `(j, k)` coordinates
-//! are snapped to a fixed-point lattice of 2⁻²⁴ voxel, and each row of voxel centres
+//! (`q = A⁻¹·p`; inside-ness is invariant under the affine map), its coordinates are
+//! snapped to a fixed-point lattice of 2⁻²⁴ voxel (≈ 6·10⁻¹¹ m at 1 mm), and each row of voxel centres
 //! `{(x, j, k)}` is a ray along +i. Whether the row point `(j, k)` lies inside a projected
 //! triangle is decided with exact integer (`i128`) orientation tests and the symbolic
 //! perturbation `(j, k) → (j + ε, k + ε²)`, so rays through projected edges or vertices are
 //! counted exactly once and the crossing parity is right for every row. All crossings of a
 //! row are collected once, sorted, and the voxels between crossings `2r` and `2r + 1` are
-//! filled: voxel `i` is inside iff an odd number of crossings lie at `x < i`. The cost is
+//! filled: voxel `i` is inside iff an odd number of crossings lie at `x < i`. Voxel centres
+//! exactly on the surface are thus resolved as if displaced by `(−δ, +ε, +ε²)` voxel; e.g. a
+//! 10 mm cube with faces on voxel-centre planes of a 1 mm grid gets exactly 1000 voxels.
+//! The cost is
 //! linear in voxels plus the sum over triangles of the rows their projections cover.
 //!
 //! [`VoxeliseMethod::WindingNumber`] computes the generalised winding number
@@ -832,10 +835,15 @@ fn ray_parity<T>(mesh: &TriMesh, grid: &Volume<T>) -> Result<Mask, ImageError> {
             ]
         })
         .collect();
+    // x snapped to the same lattice, so that faces on voxel-centre planes are exact.
+    let xs: Vec<f64> = q
+        .iter()
+        .map(|p| (p[0] * FIX_SCALE).round() / FIX_SCALE)
+        .collect();
     let unit = 1i64 << 24;
 
     // (row = j + ny·k, x) of every crossing.
-    let mut hits: Vec<(u32, f64)> = Vec::new();
+    let mut hits: Vec<(usize, f64)> = Vec::new();
     for t in &mesh.triangles {
         let [ia, ib, ic] = t.map(|v| v as usize);
         let (a, b, c) = (fix[ia], fix[ib], fix[ic]);
@@ -859,7 +867,7 @@ fn ray_parity<T>(mesh: &TriMesh, grid: &Volume<T>) -> Result<Mask, ImageError> {
                 if sc != s {
                     continue;
                 }
-                let (wa, sa) = orient_sos(b, c, p);
+                let (_, sa) = orient_sos(b, c, p);
                 if sa != s {
                     continue;
                 }
@@ -867,9 +875,10 @@ fn ray_parity<T>(mesh: &TriMesh, grid: &Volume<T>) -> Result<Mask, ImageError> {
                 if sb != s {
                     continue;
                 }
-                let x =
-                    (wa as f64 * q[ia][0] + wb as f64 * q[ib][0] + wc as f64 * q[ic][0]) / areaf;
-                hits.push(((j + ny * k) as u32, x));
+                // Barycentric x, written so that equal vertex x's give that x exactly.
+                let x = xs[ia]
+                    + (wb as f64 * (xs[ib] - xs[ia]) + wc as f64 * (xs[ic] - xs[ia])) / areaf;
+                hits.push((j + ny * k, x));
             }
         }
     }
@@ -893,7 +902,7 @@ fn ray_parity<T>(mesh: &TriMesh, grid: &Volume<T>) -> Result<Mask, ImageError> {
                 ),
             ));
         }
-        let base = row as usize * nx;
+        let base = row * nx;
         for pair in hits[s..e].chunks_exact(2) {
             // Inside: x_in < i ≤ x_out.
             let first = (pair[0].1.floor() + 1.0).max(0.0);
