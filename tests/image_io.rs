@@ -975,8 +975,11 @@ fn winding_number_handles_an_open_mesh() {
     assert!(voxelise(&m, &g).is_err());
     let w = voxelise_with(&m, &g, VoxeliseMethod::WindingNumber).unwrap();
     assert!(w.at(6, 6, 6) && w.at(3, 8, 8) && !w.at(1, 6, 6));
-    println!("open cube, winding number: {} of 343 voxels", count(&w));
-    assert!(count(&w) > 250 && count(&w) <= 343);
+    assert_eq!(count(&w), 343);
+    // Half a voxel under the hole the winding number drops towards ½.
+    let under = m.winding_number([8e-3, 3e-3, 9e-3]);
+    assert!(under > 0.5 && under < 0.75, "{under}");
+    assert!((m.winding_number([6e-3; 3]) - 1.0).abs() > 0.05);
     let closed = box_mesh([2.5e-3; 3], [9.5e-3; 3]);
     assert_eq!(count(&voxelise(&closed, &g).unwrap()), 343);
     assert_eq!(
@@ -1174,4 +1177,30 @@ fn performance_20k_triangles_in_head_sized_grid() {
         m.signed_volume() * 1e3
     );
     assert!((v - m.signed_volume()).abs() < 1e-3 * m.signed_volume());
+
+    // NIfTI round trip of the painted head-sized label volume (timing print only).
+    let mut labels = g.clone();
+    let t0 = Instant::now();
+    let n = paint_mesh(
+        &mut labels,
+        &m,
+        &Transform::default(),
+        4,
+        &OverwriteRule::All,
+    )
+    .unwrap();
+    let t_paint = t0.elapsed().as_secs_f64();
+    assert_eq!(n, count(&mask));
+    let dir = tempfile::tempdir().unwrap();
+    for name in ["head.nii", "head.nii.gz"] {
+        let p = dir.path().join(name);
+        let t0 = Instant::now();
+        write_labels(&p, &labels).unwrap();
+        let tw = t0.elapsed().as_secs_f64();
+        let t0 = Instant::now();
+        let back = read_labels(&p).unwrap();
+        let tr = t0.elapsed().as_secs_f64();
+        assert_eq!(back, labels);
+        println!("{name}: write {tw:.3} s, read {tr:.3} s (paint_mesh {t_paint:.3} s)");
+    }
 }

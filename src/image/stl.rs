@@ -586,8 +586,15 @@ fn parse_binary(path: &Path, bytes: &[u8], n: usize) -> Result<TriMesh, ImageErr
 }
 
 fn parse_ascii(path: &Path, bytes: &[u8]) -> Result<TriMesh, ImageError> {
-    let text = std::str::from_utf8(bytes)
-        .map_err(|e| stl_err(path, format!("ASCII STL is not valid UTF-8/ASCII: {e}")))?;
+    let text = std::str::from_utf8(bytes).map_err(|e| {
+        stl_err(
+            path,
+            format!(
+                "starts with \"solid\" but is not valid ASCII text ({e}); a binary STL whose \
+             header starts with \"solid\" and whose size is not 84 + 50·n is truncated or corrupt"
+            ),
+        )
+    })?;
     let mut w = Welder::default();
     let mut loop_verts: Option<Vec<[f64; 3]>> = None;
     let mut in_facet = false;
@@ -1001,4 +1008,105 @@ pub fn paint_mesh(
         }
     }
     Ok(n)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn orientation_and_symbolic_tie_break() {
+        let a = [0, 0];
+        let b = [4, 0];
+        // Left of a→b is positive.
+        assert_eq!(orient(a, b, [1, 3]), 12);
+        assert_eq!(orient(a, b, [1, -3]), -12);
+        // On the line y = 0: p + (ε, ε²) is above it → +1; reversed edge → −1.
+        assert_eq!(orient_sos(a, b, [2, 0]), (0, 1));
+        assert_eq!(orient_sos(b, a, [2, 0]), (0, -1));
+        // On a vertical edge x = 0 going up: p + ε lies to the right → −1.
+        assert_eq!(orient_sos([0, 0], [0, 5], [0, 2]).1, -1);
+        assert_eq!(orient_sos([0, 5], [0, 0], [0, 2]).1, 1);
+        // Large coordinates do not overflow i128.
+        let big = 1i64 << 60;
+        assert_eq!(
+            orient([-big, -big], [big, -big], [0, big]),
+            4 * (big as i128) * (big as i128)
+        );
+    }
+
+    #[test]
+    fn point_on_shared_edge_is_in_exactly_one_triangle() {
+        // Square split along its diagonal; points on the diagonal, on the outer edges and
+        // at the vertices must fall in exactly one triangle, or none on the far edges.
+        let (p0, p1, p2, p3) = ([0, 0], [4, 0], [4, 4], [0, 4]);
+        let tris = [[p0, p1, p2], [p0, p2, p3]];
+        let inside = |t: &[[i64; 2]; 3], p: [i64; 2]| {
+            let s = orient(t[0], t[1], t[2]).signum() as i8;
+            orient_sos(t[0], t[1], p).1 == s
+                && orient_sos(t[1], t[2], p).1 == s
+                && orient_sos(t[2], t[0], p).1 == s
+        };
+        for p in [
+            [2, 2],
+            [1, 1],
+            [0, 0],
+            [2, 0],
+            [0, 2],
+            [4, 4],
+            [4, 2],
+            [2, 4],
+            [3, 1],
+        ] {
+            let n = tris.iter().filter(|t| inside(t, p)).count();
+            // p + (ε, ε²) lies in the open square iff x ∈ [0, 4) and y ∈ [0, 4).
+            let want = usize::from(p[0] < 4 && p[1] < 4);
+            assert_eq!(n, want, "{p:?}");
+        }
+    }
+
+    #[test]
+    fn index_range_clips_to_grid() {
+        assert_eq!(index_range(-3.5, 2.2, 10), Some((0, 2)));
+        assert_eq!(index_range(1.0, 1.0, 10), Some((1, 1)));
+        assert_eq!(index_range(1.2, 1.8, 10), None);
+        assert_eq!(index_range(8.5, 30.0, 10), Some((9, 9)));
+        assert_eq!(index_range(10.5, 30.0, 10), None);
+    }
+
+    #[test]
+    fn welding_is_bit_exact_with_signed_zero_merged() {
+        let mut w = Welder::default();
+        w.triangle([[0.0, 1.0, 2.0], [-0.0, 1.0, 2.0], [1.0, 1.0, 2.0 + 1e-15]]);
+        w.triangle([[1.0, 1.0, 2.0], [1.0, 1.0, 2.0 + 1e-15], [0.0, 1.0, 2.0]]);
+        assert_eq!(w.mesh.vertices.len(), 3);
+        assert_eq!(w.mesh.triangles, vec![[0, 0, 1], [2, 1, 0]]);
+    }
+
+    #[test]
+    fn winding_number_of_a_tetrahedron() {
+        let m = TriMesh {
+            vertices: vec![
+                [0.0, 0.0, 0.0],
+                [1.0, 0.0, 0.0],
+                [0.0, 1.0, 0.0],
+                [0.0, 0.0, 1.0],
+            ],
+            triangles: vec![[0, 2, 1], [0, 1, 3], [0, 3, 2], [1, 2, 3]],
+        };
+        assert!((m.signed_volume() - 1.0 / 6.0).abs() < 1e-15);
+        assert!((m.winding_number([0.1, 0.1, 0.1]) - 1.0).abs() < 1e-12);
+        assert!(m.winding_number([1.0, 1.0, 1.0]).abs() < 1e-12);
+        let one = TriMesh {
+            vertices: m.vertices.clone(),
+            triangles: vec![[0, 1, 2]],
+        };
+        // Just behind a single triangle (normal +z, point at z = −10⁻⁹, the "inside" side)
+        // it subtends half the sphere: w → +½; just in front, −½; far away, → 0.
+        let w = one.winding_number([0.25, 0.25, -1e-9]);
+        assert!((w - 0.5).abs() < 1e-6, "{w}");
+        let w = one.winding_number([0.25, 0.25, 1e-9]);
+        assert!((w + 0.5).abs() < 1e-6, "{w}");
+        assert!(one.winding_number([0.25, 0.25, 1e6]).abs() < 1e-9);
+    }
 }
