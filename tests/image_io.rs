@@ -430,6 +430,24 @@ fn nifti_errors_are_reported_not_panics() {
     });
     assert!(read_labels(put(dir.path(), "pixsform.nii", &b)).is_ok());
 
+    // NIfTI-2, gzip content without .gz, and an unwritable path.
+    let mut n2 = vec![0u8; 600];
+    n2[0..4].copy_from_slice(&540i32.to_le_bytes());
+    n2[4..8].copy_from_slice(b"n+2\0");
+    let r = nifti_reason(read_labels(put(dir.path(), "n2.nii", &n2)).unwrap_err());
+    assert!(r.contains("NIfTI-2"), "{r}");
+    let mut enc = flate2::write::GzEncoder::new(Vec::new(), flate2::Compression::default());
+    enc.write_all(&good).unwrap();
+    let r = nifti_reason(
+        read_labels(put(dir.path(), "hidden.nii", &enc.finish().unwrap())).unwrap_err(),
+    );
+    assert!(r.contains("gzip-compressed"), "{r}");
+    let v = LabelVolume::new([1, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0).unwrap();
+    assert!(matches!(
+        write_labels(dir.path().join("no/such/dir.nii"), &v),
+        Err(ImageError::Io { .. })
+    ));
+
     // Corrupt gzip: garbage, and a valid stream cut short.
     let r =
         nifti_reason(read_labels(put(dir.path(), "bad.nii.gz", b"not gzip at all")).unwrap_err());
@@ -919,6 +937,54 @@ fn cube_on_voxel_centres_is_exact() {
     // Entirely outside: empty.
     let m = box_mesh([0.1; 3], [0.2; 3]);
     assert_eq!(count(&voxelise(&m, &g).unwrap()), 0);
+}
+
+#[test]
+fn octahedron_with_vertices_and_edges_on_voxel_rows() {
+    // |x − 10| + |y − 10| + |z − 10| ≤ 5 (voxel units): all six vertices are voxel centres and
+    // many rows run exactly along edges and through vertices. Lattice points on the
+    // surface are resolved as the point (i − δ, j + ε, k + ε²), δ ≫ ε ≫ ε² > 0.
+    let c = 10.0;
+    let r = 5.0;
+    let v = [
+        [c + r, c, c],
+        [c - r, c, c],
+        [c, c + r, c],
+        [c, c - r, c],
+        [c, c, c + r],
+        [c, c, c - r],
+    ];
+    let mut triangles = Vec::new();
+    for (sx, sy, sz) in [
+        (0, 2, 4),
+        (2, 1, 4),
+        (1, 3, 4),
+        (3, 0, 4),
+        (2, 0, 5),
+        (1, 2, 5),
+        (3, 1, 5),
+        (0, 3, 5),
+    ] {
+        triangles.push([sx, sy, sz]);
+    }
+    let m = TriMesh {
+        vertices: v.iter().map(|p| p.map(|x| x * 1e-3)).collect(),
+        triangles,
+    };
+    assert!(m.check_closed().is_ok());
+    assert!((m.signed_volume() - 4.0 / 3.0 * 125e-9).abs() < 1e-20);
+    let g = grid([21, 21, 21], [0.0; 3]);
+    let mask = voxelise(&m, &g).unwrap();
+    let (d, e, e2) = (1e-3, 1e-6, 1e-9);
+    for (idx, &inside) in mask.data().iter().enumerate() {
+        let [i, j, k] = mask.coords(idx);
+        let f = (i as f64 - d - c).abs() + (j as f64 + e - c).abs() + (k as f64 + e2 - c).abs();
+        assert_eq!(inside, f < r, "({i},{j},{k})");
+    }
+    // Strictly interior points 4/3·r³ + O(r²): here 231 lattice points have |·|₁ ≤ 5 and
+    // 129 have |·|₁ < 5; the tie rule takes some of the 102 surface points.
+    let n = count(&mask);
+    assert!(n > 129 && n < 231, "{n}");
 }
 
 #[test]

@@ -30,6 +30,10 @@
 //! frame. To keep the codes of an input file, read them with [`read_meta`] and pass them on.
 //! NIfTI stores the affine in `f32` millimetres, so a write → read round trip reproduces
 //! the affine to `f32` precision (relative 6·10⁻⁸; exact for values representable in `f32` mm).
+//!
+//! Not supported (each a clear error): NIfTI-2, two-file `.hdr`/`.img` pairs, complex, RGB,
+//! binary and float128 datatypes, and 4-D or higher images with more than one volume.
+//! `bitpix` is not checked: `datatype` decides the element size.
 
 use std::fs::File;
 use std::io::{BufWriter, Read, Write};
@@ -53,7 +57,7 @@ const WRITE_VOX_OFFSET: usize = 352;
 ///
 /// Codes: 0 unknown, 1 scanner anatomical, 2 aligned anatomical, 3 Talairach, 4 MNI-152.
 /// A code of 0 for either form means that form is written as "unset".
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct NiftiWriteOptions {
     /// `sform_code` (0..=4).
     pub sform_code: i16,
@@ -334,6 +338,18 @@ fn voxel_count(dims: &[usize; 3]) -> usize {
 fn parse(path: &Path, bytes: &[u8]) -> Result<Parsed, ImageError> {
     if bytes.is_empty() {
         return Err(nifti_err(path, "file is empty"));
+    }
+    if bytes.len() >= 8 && &bytes[4..8] == b"n+2\0" {
+        return Err(nifti_err(
+            path,
+            "NIfTI-2 (540-byte header) is not supported; save as NIfTI-1",
+        ));
+    }
+    if bytes.starts_with(&[0x1f, 0x8b]) && !is_gz_name(path) {
+        return Err(nifti_err(
+            path,
+            "the file is gzip-compressed but its name does not end in .gz",
+        ));
     }
     if bytes.len() < HEADER_LEN {
         return Err(nifti_err(

@@ -298,7 +298,7 @@ impl TriMesh {
 }
 
 /// Length unit of an STL file's coordinates.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum StlUnits {
     /// Metres (factor 1).
     #[default]
@@ -329,7 +329,7 @@ impl StlUnits {
 /// Placement of an STL part in the world frame:
 /// `p′ = R · (S · (u · p)) + t`, with `u` the unit factor ([`StlUnits::to_metres`]),
 /// `S = diag(scale)` (dimensionless), `R` a rotation (orthogonal, det +1) and `t` in metres.
-#[derive(Clone, Copy, Debug, PartialEq)]
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Transform {
     /// Length unit of the input coordinates.
     pub units: StlUnits,
@@ -728,7 +728,7 @@ pub fn write_stl_binary(path: impl AsRef<Path>, mesh: &TriMesh) -> Result<(), Im
 // ---------------------------------------------------------------------------------------
 
 /// Which inside test [`voxelise_with`] uses (see the module docs).
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 pub enum VoxeliseMethod {
     /// Exact ray parity along +i per row; requires a closed mesh (checked). Fast.
     #[default]
@@ -964,7 +964,7 @@ fn winding<T>(mesh: &TriMesh, grid: &Volume<T>) -> Result<Mask, ImageError> {
 // ---------------------------------------------------------------------------------------
 
 /// Which existing labels a painted structure may overwrite.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub enum OverwriteRule {
     /// Any label.
     All,
