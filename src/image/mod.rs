@@ -5,6 +5,7 @@
 //! morphology, filters and voxelised CAD parts.
 
 mod error;
+pub mod ops;
 pub mod volume;
 
 pub use error::ImageError;
