@@ -22,7 +22,12 @@ pub(crate) fn check_range(lo: f32, hi: f32) -> Result<(), ImageError> {
     Ok(())
 }
 
-fn zip_masks(a: &Mask, b: &Mask, what: &str, f: impl Fn(bool, bool) -> bool) -> Result<Mask, ImageError> {
+fn zip_masks(
+    a: &Mask,
+    b: &Mask,
+    what: &str,
+    f: impl Fn(bool, bool) -> bool,
+) -> Result<Mask, ImageError> {
     a.require_same_grid(b, what)?;
     let mut out = a.clone();
     for (o, &y) in out.data_mut().iter_mut().zip(b.data()) {
@@ -79,8 +84,14 @@ mod tests {
         let a = grid(vec![true, true, false, false]);
         let b = grid(vec![true, false, true, false]);
         assert_eq!(union(&a, &b).unwrap().data(), &[true, true, true, false]);
-        assert_eq!(intersection(&a, &b).unwrap().data(), &[true, false, false, false]);
-        assert_eq!(difference(&a, &b).unwrap().data(), &[false, true, false, false]);
+        assert_eq!(
+            intersection(&a, &b).unwrap().data(),
+            &[true, false, false, false]
+        );
+        assert_eq!(
+            difference(&a, &b).unwrap().data(),
+            &[false, true, false, false]
+        );
         assert_eq!(invert(&a).data(), &[false, false, true, true]);
     }
 
@@ -88,8 +99,14 @@ mod tests {
     fn booleans_reject_other_grids() {
         let a = grid(vec![true; 4]);
         let b = Volume::new([2, 2, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), true).unwrap();
-        assert!(matches!(union(&a, &b), Err(ImageError::GridMismatch { .. })));
+        assert!(matches!(
+            union(&a, &b),
+            Err(ImageError::GridMismatch { .. })
+        ));
         let c = Volume::new([4, 1, 1], axis_aligned_affine([2e-3; 3], [0.0; 3]), true).unwrap();
-        assert!(matches!(difference(&a, &c), Err(ImageError::GridMismatch { .. })));
+        assert!(matches!(
+            difference(&a, &c),
+            Err(ImageError::GridMismatch { .. })
+        ));
     }
 }

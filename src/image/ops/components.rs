@@ -18,7 +18,10 @@ struct Neighbours {
 impl Neighbours {
     fn new(dims: [usize; 3], coff: Vec<[isize; 3]>) -> Self {
         let (nx, ny) = (dims[0] as isize, dims[1] as isize);
-        let loff = coff.iter().map(|o| o[0] + nx * (o[1] + ny * o[2])).collect();
+        let loff = coff
+            .iter()
+            .map(|o| o[0] + nx * (o[1] + ny * o[2]))
+            .collect();
         Self { dims, coff, loff }
     }
 
@@ -201,7 +204,11 @@ pub fn remove_small_components(mask: &Mask, conn: Connectivity, min_voxels: usiz
 
 /// Mark (in `outside`) every voxel reachable through background voxels of `mask` from the
 /// background voxels accepted by `is_seed`, with neighbourhood `nb`.
-fn outside_from(mask: &Mask, nb: &Neighbours, is_seed: impl Fn(usize, usize, usize) -> bool) -> Vec<bool> {
+fn outside_from(
+    mask: &Mask,
+    nb: &Neighbours,
+    is_seed: impl Fn(usize, usize, usize) -> bool,
+) -> Vec<bool> {
     let [nx, ny, nz] = mask.dims();
     let src = mask.data();
     let mut outside = vec![false; src.len()];
@@ -288,7 +295,10 @@ mod tests {
         // A 2×2×1 block at the origin, a voxel touching it by an edge, one by a corner only,
         // and a far voxel.
         let m = mask_from([6, 6, 6], S, |i, j, k| {
-            (i < 2 && j < 2 && k == 0) || (i, j, k) == (2, 2, 0) || (i, j, k) == (3, 3, 1) || (i, j, k) == (5, 5, 5)
+            (i < 2 && j < 2 && k == 0)
+                || (i, j, k) == (2, 2, 0)
+                || (i, j, k) == (3, 3, 1)
+                || (i, j, k) == (5, 5, 5)
         });
         let (l6, s6) = label_components(&m, Connectivity::Six);
         assert_eq!(s6, vec![4, 1, 1, 1]);
@@ -307,7 +317,9 @@ mod tests {
 
     #[test]
     fn largest_and_small_components() {
-        let m = mask_from([8, 3, 3], S, |i, j, k| j == 1 && k == 1 && (i < 3 || (5..7).contains(&i)));
+        let m = mask_from([8, 3, 3], S, |i, j, k| {
+            j == 1 && k == 1 && (i < 3 || (5..7).contains(&i))
+        });
         let big = keep_largest_component(&m, Connectivity::Six);
         assert_eq!(big.count(true), 3);
         assert!(big.at(0, 1, 1) && !big.at(5, 1, 1));
@@ -316,7 +328,10 @@ mod tests {
         let all = remove_small_components(&m, Connectivity::Six, 2);
         assert_eq!(all, m);
         let empty = mask_from([2, 2, 2], S, |_, _, _| false);
-        assert_eq!(keep_largest_component(&empty, Connectivity::Six).count(true), 0);
+        assert_eq!(
+            keep_largest_component(&empty, Connectivity::Six).count(true),
+            0
+        );
     }
 
     #[test]

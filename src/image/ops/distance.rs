@@ -85,9 +85,13 @@ pub(crate) fn squared_distance_in_place(v: &mut Volume<f64>) {
     let s = v.spacing();
     for (axis, sa) in s.iter().enumerate() {
         let w = sa * sa;
-        for_each_line(v.data_mut(), dims, axis, EnvelopeScratch::default, |sc, line| {
-            envelope_line(line, w, sc)
-        });
+        for_each_line(
+            v.data_mut(),
+            dims,
+            axis,
+            EnvelopeScratch::default,
+            |sc, line| envelope_line(line, w, sc),
+        );
     }
 }
 
@@ -142,13 +146,20 @@ mod tests {
 
     fn brute(mask: &Mask) -> Vec<f64> {
         let s = mask.spacing();
-        let sites: Vec<[usize; 3]> = (0..mask.len()).filter(|&i| mask.data()[i]).map(|i| mask.coords(i)).collect();
+        let sites: Vec<[usize; 3]> = (0..mask.len())
+            .filter(|&i| mask.data()[i])
+            .map(|i| mask.coords(i))
+            .collect();
         (0..mask.len())
             .map(|i| {
                 let p = mask.coords(i);
                 sites
                     .iter()
-                    .map(|q| (0..3).map(|a| ((p[a] as f64 - q[a] as f64) * s[a]).powi(2)).sum::<f64>())
+                    .map(|q| {
+                        (0..3)
+                            .map(|a| ((p[a] as f64 - q[a] as f64) * s[a]).powi(2))
+                            .sum::<f64>()
+                    })
                     .fold(f64::INFINITY, f64::min)
             })
             .collect()
@@ -162,7 +173,9 @@ mod tests {
         for k in 0..3 {
             for j in 0..4 {
                 for i in 0..5 {
-                    let e = ((i as f64 - 1.0) * 1e-3).powi(2) + ((j as f64 - 2.0) * 2e-3).powi(2) + (k as f64 * 3e-3).powi(2);
+                    let e = ((i as f64 - 1.0) * 1e-3).powi(2)
+                        + ((j as f64 - 2.0) * 2e-3).powi(2)
+                        + (k as f64 * 3e-3).powi(2);
                     assert!((d.at(i, j, k) - e).abs() <= 1e-18, "{i} {j} {k}");
                 }
             }
@@ -177,7 +190,9 @@ mod tests {
         for (trial, &p) in [0.002, 0.02, 0.1, 0.5, 0.9].iter().enumerate() {
             let dims = [7 + trial, 9, 6 + 2 * trial];
             let s = [0.7e-3, 1.3e-3, 2.1e-3];
-            let bits: Vec<bool> = (0..dims[0] * dims[1] * dims[2]).map(|_| rng.uniform() < p).collect();
+            let bits: Vec<bool> = (0..dims[0] * dims[1] * dims[2])
+                .map(|_| rng.uniform() < p)
+                .collect();
             let m = mask_from(dims, s, |i, j, k| bits[i + dims[0] * (j + dims[1] * k)]);
             let d = edt_squared(&m);
             for (a, b) in d.data().iter().zip(brute(&m)) {
@@ -194,7 +209,10 @@ mod tests {
     fn empty_mask_is_infinite() {
         let m = mask_from([3, 3, 3], [1e-3; 3], |_, _, _| false);
         assert!(edt_squared(&m).data().iter().all(|d| d.is_infinite()));
-        assert!(signed_distance(&m).data().iter().all(|&d| d == f32::INFINITY));
+        assert!(signed_distance(&m)
+            .data()
+            .iter()
+            .all(|&d| d == f32::INFINITY));
     }
 
     #[test]
@@ -210,7 +228,8 @@ mod tests {
         let r = 6.3;
         let c = [10.2, 9.7, 10.0];
         let rho = |i: usize, j: usize, k: usize| {
-            ((i as f64 - c[0]).powi(2) + (j as f64 - c[1]).powi(2) + (k as f64 - c[2]).powi(2)).sqrt()
+            ((i as f64 - c[0]).powi(2) + (j as f64 - c[1]).powi(2) + (k as f64 - c[2]).powi(2))
+                .sqrt()
         };
         let m = mask_from([21, 21, 21], [h; 3], |i, j, k| rho(i, j, k) <= r);
         let phi = signed_distance(&m);

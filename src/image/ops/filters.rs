@@ -2,8 +2,8 @@
 
 use rayon::prelude::*;
 
-use super::lines::for_each_line;
 use super::check_nonneg;
+use super::lines::for_each_line;
 use crate::image::{GreyVolume, ImageError, Mask, Volume};
 
 /// Below this many voxels of sigma along an axis a sampled, normalised FIR Gaussian
@@ -96,8 +96,11 @@ impl Kernel1d {
                 let x0 = line[0] as f64;
                 let xl = line[n - 1] as f64;
                 let (mut w1, mut w2, mut w3) = (x0, x0, x0);
-                for t in 0..n + pad {
-                    let x = if t < n { line[t] as f64 } else { xl };
+                let ext = line
+                    .iter()
+                    .map(|&x| x as f64)
+                    .chain(std::iter::repeat_n(xl, *pad));
+                for x in ext {
                     let w = b * x + a[0] * w1 + a[1] * w2 + a[2] * w3;
                     buf.push(w);
                     w3 = w2;
@@ -169,7 +172,9 @@ pub(crate) fn gaussian_in_place(img: &mut GreyVolume, sigma_m: f64) {
             continue;
         }
         let k = Kernel1d::new(sigma);
-        for_each_line(img.data_mut(), dims, axis, Vec::new, |buf, line| k.apply(line, buf));
+        for_each_line(img.data_mut(), dims, axis, Vec::new, |buf, line| {
+            k.apply(line, buf)
+        });
     }
 }
 
@@ -193,21 +198,27 @@ pub fn mean_filter(img: &GreyVolume, radius_voxels: usize) -> GreyVolume {
     let dims = img.dims();
     let r = radius_voxels;
     for axis in 0..3 {
-        for_each_line(out.data_mut(), dims, axis, Vec::new, |p: &mut Vec<f64>, line: &mut [f32]| {
-            let n = line.len();
-            p.clear();
-            p.push(0.0);
-            let mut acc = 0.0;
-            for &x in line.iter() {
-                acc += x as f64;
-                p.push(acc);
-            }
-            for (t, out) in line.iter_mut().enumerate() {
-                let lo = t.saturating_sub(r);
-                let hi = (t + r).min(n - 1);
-                *out = ((p[hi + 1] - p[lo]) / (hi + 1 - lo) as f64) as f32;
-            }
-        });
+        for_each_line(
+            out.data_mut(),
+            dims,
+            axis,
+            Vec::new,
+            |p: &mut Vec<f64>, line: &mut [f32]| {
+                let n = line.len();
+                p.clear();
+                p.push(0.0);
+                let mut acc = 0.0;
+                for &x in line.iter() {
+                    acc += x as f64;
+                    p.push(acc);
+                }
+                for (t, out) in line.iter_mut().enumerate() {
+                    let lo = t.saturating_sub(r);
+                    let hi = (t + r).min(n - 1);
+                    *out = ((p[hi + 1] - p[lo]) / (hi + 1 - lo) as f64) as f32;
+                }
+            },
+        );
     }
     out
 }
@@ -226,7 +237,9 @@ pub fn median_filter(img: &GreyVolume, radius_voxels: usize) -> Result<GreyVolum
     if r > MEDIAN_MAX_RADIUS {
         return Err(ImageError::InvalidArgument {
             name: "median radius".into(),
-            reason: format!("{r} voxels exceeds the maximum of {MEDIAN_MAX_RADIUS} (cost grows as (2r+1)³)"),
+            reason: format!(
+                "{r} voxels exceeds the maximum of {MEDIAN_MAX_RADIUS} (cost grows as (2r+1)³)"
+            ),
         });
     }
     let mut out = img.clone();
@@ -260,7 +273,13 @@ pub fn median_filter(img: &GreyVolume, radius_voxels: usize) -> Result<GreyVolum
                         slice[i + nx * j] = if len % 2 == 1 {
                             mid
                         } else {
-                            let below = lower.iter().copied().fold(f32::NEG_INFINITY, |a, b| if b.total_cmp(&a).is_gt() { b } else { a });
+                            let below = lower.iter().copied().fold(f32::NEG_INFINITY, |a, b| {
+                                if b.total_cmp(&a).is_gt() {
+                                    b
+                                } else {
+                                    a
+                                }
+                            });
                             0.5 * (below + mid)
                         };
                     }
@@ -282,24 +301,34 @@ pub fn majority_filter(mask: &Mask, radius_voxels: usize) -> Mask {
     let dims = mask.dims();
     let mut counts: Volume<u32> = mask.map(|&m| m as u32);
     for axis in 0..3 {
-        for_each_line(counts.data_mut(), dims, axis, Vec::new, |p: &mut Vec<u32>, line: &mut [u32]| {
-            let n = line.len();
-            p.clear();
-            p.push(0);
-            let mut acc = 0;
-            for &x in line.iter() {
-                acc += x;
-                p.push(acc);
-            }
-            for (t, out) in line.iter_mut().enumerate() {
-                *out = p[(t + r).min(n - 1) + 1] - p[t.saturating_sub(r)];
-            }
-        });
+        for_each_line(
+            counts.data_mut(),
+            dims,
+            axis,
+            Vec::new,
+            |p: &mut Vec<u32>, line: &mut [u32]| {
+                let n = line.len();
+                p.clear();
+                p.push(0);
+                let mut acc = 0;
+                for &x in line.iter() {
+                    acc += x;
+                    p.push(acc);
+                }
+                for (t, out) in line.iter_mut().enumerate() {
+                    *out = p[(t + r).min(n - 1) + 1] - p[t.saturating_sub(r)];
+                }
+            },
+        );
     }
     let clipped = |t: usize, n: usize| (t + r).min(n - 1) + 1 - t.saturating_sub(r);
     let mut out = mask.clone();
     for (idx, (o, &c)) in out.data_mut().iter_mut().zip(counts.data()).enumerate() {
-        let [i, j, k] = [idx % dims[0], (idx / dims[0]) % dims[1], idx / (dims[0] * dims[1])];
+        let [i, j, k] = [
+            idx % dims[0],
+            (idx / dims[0]) % dims[1],
+            idx / (dims[0] * dims[1]),
+        ];
         let size = (clipped(i, dims[0]) * clipped(j, dims[1]) * clipped(k, dims[2])) as u32;
         if 2 * c != size {
             *o = 2 * c > size;
@@ -339,7 +368,11 @@ mod tests {
     #[test]
     fn impulse_response_has_the_right_variance_and_mass() {
         // sigma 2.4 mm on (1, 0.8, 3) mm: 2.4, 3, 0.8 voxels (the last axis uses the FIR).
-        for &(sigma, s) in &[(2.4e-3, [1e-3, 0.8e-3, 3e-3]), (1.2e-3, [1e-3; 3]), (5e-3, [1e-3, 1e-3, 2e-3])] {
+        for &(sigma, s) in &[
+            (2.4e-3, [1e-3, 0.8e-3, 3e-3]),
+            (1.2e-3, [1e-3; 3]),
+            (5e-3, [1e-3, 1e-3, 2e-3]),
+        ] {
             // At least 8σ from the impulse to the border: the recursive filter's exponential
             // tail holds ~3·10⁻⁴ of the mass beyond 6σ.
             let dims = [81, 81, 41];
@@ -349,7 +382,10 @@ mod tests {
             assert!((mass - 1.0).abs() < 1e-4, "mass {mass}");
             for (a, v) in var.iter().enumerate() {
                 let rel = v.sqrt() / sigma - 1.0;
-                assert!(rel.abs() < 0.03, "sigma {sigma} axis {a}: measured σ off by {rel}");
+                assert!(
+                    rel.abs() < 0.03,
+                    "sigma {sigma} axis {a}: measured σ off by {rel}"
+                );
             }
             // Symmetric and peaked at the impulse.
             assert!((g.at(38, 40, 20) - g.at(42, 40, 20)).abs() < 1e-6);
@@ -359,17 +395,28 @@ mod tests {
 
     #[test]
     fn constant_stays_constant_and_zero_sigma_is_identity() {
-        let v = Volume::new([20, 7, 9], axis_aligned_affine([1e-3, 2e-3, 0.5e-3], [0.0; 3]), 3.25f32).unwrap();
+        let v = Volume::new(
+            [20, 7, 9],
+            axis_aligned_affine([1e-3, 2e-3, 0.5e-3], [0.0; 3]),
+            3.25f32,
+        )
+        .unwrap();
         let g = gaussian(&v, 3e-3).unwrap();
         assert!(g.data().iter().all(|&x| (x - 3.25).abs() < 1e-5));
         let mut rng = Rng(3);
         let mut r = v.clone();
-        r.data_mut().iter_mut().for_each(|x| *x = rng.uniform() as f32);
+        r.data_mut()
+            .iter_mut()
+            .for_each(|x| *x = rng.uniform() as f32);
         assert_eq!(gaussian(&r, 0.0).unwrap(), r);
         assert!(gaussian(&r, -1.0).is_err());
         // A linear ramp is preserved away from the border (the kernel is symmetric).
-        let mut ramp = Volume::new([80, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
-        ramp.data_mut().iter_mut().enumerate().for_each(|(i, x)| *x = i as f32);
+        let mut ramp =
+            Volume::new([80, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
+        ramp.data_mut()
+            .iter_mut()
+            .enumerate()
+            .for_each(|(i, x)| *x = i as f32);
         let gr = gaussian(&ramp, 3e-3).unwrap();
         assert!((gr.at(40, 0, 0) - 40.0).abs() < 1e-3);
     }
@@ -380,15 +427,21 @@ mod tests {
         // padded start matches the causal pass's exact constant extension.
         let mut rng = Rng(21);
         let n = 40;
-        let mut v = Volume::new([n, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
-        v.data_mut().iter_mut().for_each(|x| *x = rng.uniform() as f32);
+        let mut v =
+            Volume::new([n, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
+        v.data_mut()
+            .iter_mut()
+            .for_each(|x| *x = rng.uniform() as f32);
         let mut m = v.clone();
         m.data_mut().reverse();
         for sigma in [3e-3, 7e-3] {
             let a = gaussian(&v, sigma).unwrap();
             let b = gaussian(&m, sigma).unwrap();
             for i in 0..n {
-                assert!((a.at(i, 0, 0) - b.at(n - 1 - i, 0, 0)).abs() < 1e-4, "sigma {sigma} at {i}");
+                assert!(
+                    (a.at(i, 0, 0) - b.at(n - 1 - i, 0, 0)).abs() < 1e-4,
+                    "sigma {sigma} at {i}"
+                );
             }
         }
     }
@@ -408,7 +461,8 @@ mod tests {
     #[test]
     fn mean_filter_hand_computed() {
         // 1-D line 0..5 in x: window radius 1, clipped at both ends.
-        let mut v = Volume::new([5, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
+        let mut v =
+            Volume::new([5, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
         v.data_mut().copy_from_slice(&[0.0, 3.0, 6.0, 0.0, 9.0]);
         let m = mean_filter(&v, 1);
         let e = [1.5, 3.0, 3.0, 5.0, 4.5];
@@ -426,7 +480,8 @@ mod tests {
 
     #[test]
     fn median_filter_removes_salt_and_keeps_edges() {
-        let mut v = Volume::new([7, 7, 7], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
+        let mut v =
+            Volume::new([7, 7, 7], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
         for idx in 0..v.len() {
             if v.coords(idx)[0] >= 4 {
                 v.data_mut()[idx] = 10.0;
@@ -437,10 +492,15 @@ mod tests {
         assert_eq!(m.at(1, 3, 3), 0.0);
         assert_eq!(m.at(3, 3, 3), 0.0); // 9 of 27 are 10
         assert_eq!(m.at(4, 3, 3), 10.0); // 18 of 27 are 10
-        // Corner (0,0,0): clipped 2×2×2 window of zeros.
+                                         // Corner (0,0,0): clipped 2×2×2 window of zeros.
         assert_eq!(m.at(0, 0, 0), 0.0);
         // Even-count window: a 2×1×1 volume gives the mean of its two values.
-        let two = Volume::from_vec([2, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), vec![1.0f32, 4.0]).unwrap();
+        let two = Volume::from_vec(
+            [2, 1, 1],
+            axis_aligned_affine([1e-3; 3], [0.0; 3]),
+            vec![1.0f32, 4.0],
+        )
+        .unwrap();
         assert_eq!(median_filter(&two, 1).unwrap().data(), &[2.5, 2.5]);
         assert!(median_filter(&v, 4).is_err());
     }

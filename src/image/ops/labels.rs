@@ -132,7 +132,11 @@ impl ResampleReport {
 
     /// Ids of the labels that vanished.
     pub fn vanished(&self) -> Vec<u8> {
-        self.labels.iter().filter(|c| c.vanished).map(|c| c.label).collect()
+        self.labels
+            .iter()
+            .filter(|c| c.vanished)
+            .map(|c| c.label)
+            .collect()
     }
 }
 
@@ -146,7 +150,10 @@ impl std::fmt::Display for ResampleReport {
             self.sigma_m,
             100.0 * self.tolerance
         )?;
-        writeln!(f, "label  voxels_before  voxels_after  volume_before_m3  volume_after_m3  change")?;
+        writeln!(
+            f,
+            "label  voxels_before  voxels_after  volume_before_m3  volume_after_m3  change"
+        )?;
         for c in &self.labels {
             writeln!(
                 f,
@@ -157,7 +164,13 @@ impl std::fmt::Display for ResampleReport {
                 c.volume_before_m3,
                 c.volume_after_m3,
                 100.0 * c.relative_change,
-                if c.vanished { "  VANISHED" } else if c.flagged { "  FLAGGED" } else { "" },
+                if c.vanished {
+                    "  VANISHED"
+                } else if c.flagged {
+                    "  FLAGGED"
+                } else {
+                    ""
+                },
                 if c.rescued { " (rescued)" } else { "" },
             )?;
         }
@@ -187,7 +200,11 @@ impl AxisMap {
             let i1 = (i0 + 1).min(n_old - 1);
             m.i0.push(i0);
             m.i1.push(i1);
-            m.f.push(if i1 == i0 { 0.0 } else { (u - i0 as f64) as f32 });
+            m.f.push(if i1 == i0 {
+                0.0
+            } else {
+                (u - i0 as f64) as f32
+            });
         }
         m
     }
@@ -365,7 +382,9 @@ fn relabel(
         // A neighbour outside the target grid replicates `v`; one outside the box but in
         // the grid lies beyond the filter's reach, value 0.
         let at = |c: [isize; 3], v: f32| -> f32 {
-            if (0..3).any(|a| c[a] + (r[a].0 as isize) < 0 || c[a] + r[a].0 as isize >= dims[a] as isize) {
+            if (0..3)
+                .any(|a| c[a] + (r[a].0 as isize) < 0 || c[a] + r[a].0 as isize >= dims[a] as isize)
+            {
                 v
             } else if (0..3).all(|a| c[a] >= 0 && (c[a] as usize) < bd[a]) {
                 vals[c[0] as usize + bd[0] * (c[1] as usize + bd[1] * c[2] as usize)]
@@ -394,7 +413,8 @@ fn relabel(
             if !ridge {
                 continue;
             }
-            let g = (c[0] as usize + r[0].0) + dims[0] * ((c[1] as usize + r[1].0) + dims[1] * (c[2] as usize + r[2].0));
+            let g = (c[0] as usize + r[0].0)
+                + dims[0] * ((c[1] as usize + r[1].0) + dims[1] * (c[2] as usize + r[2].0));
             let owner = best_lab[g] as usize;
             if taken[g] || after[owner] <= 1 {
                 continue;
@@ -466,7 +486,11 @@ pub fn resample_labels(
     }
     let dims = labels.dims();
     let s = labels.spacing();
-    let smax = s.iter().chain(new_spacing.iter()).cloned().fold(0.0, f64::max);
+    let smax = s
+        .iter()
+        .chain(new_spacing.iter())
+        .cloned()
+        .fold(0.0, f64::max);
     let sigma_m = options.sigma_m.unwrap_or(0.5 * smax);
     check_nonneg("resampling sigma", sigma_m)?;
     let mut nd = [0usize; 3];
@@ -609,7 +633,9 @@ mod tests {
         assert_eq!(rep.vanished(), vec![2]);
         let l1 = &rep.labels[0];
         assert_eq!((l1.label, l1.voxels_before, l1.voxels_after), (1, 1, 1));
-        assert!((l1.volume_after_m3 - 2e-9).abs() < 1e-20 && (l1.relative_change - 1.0).abs() < 1e-9);
+        assert!(
+            (l1.volume_after_m3 - 2e-9).abs() < 1e-20 && (l1.relative_change - 1.0).abs() < 1e-9
+        );
         assert!(l1.flagged);
         assert_eq!(rep.flagged().len(), 2);
     }
@@ -628,7 +654,8 @@ mod tests {
         a[(1, 3)] = -0.01;
         a[(2, 3)] = 0.002;
         let v = Volume::new([10, 10, 10], a, 4u8).unwrap();
-        let (r, _) = resample_labels(&v, [2e-3, 2e-3, 2.5e-3], &ResampleOptions::default()).unwrap();
+        let (r, _) =
+            resample_labels(&v, [2e-3, 2e-3, 2.5e-3], &ResampleOptions::default()).unwrap();
         assert_eq!(r.dims(), [5, 5, 4]);
         let rs = r.spacing();
         assert!((rs[0] - 2e-3).abs() < 1e-15 && (rs[2] - 2.5e-3).abs() < 1e-15);
@@ -665,7 +692,11 @@ mod tests {
         assert_eq!(down.dims(), [16, 16, 16]);
         let l5 = rep.labels.iter().find(|c| c.label == 5).unwrap();
         assert!((l5.volume_before_m3 / exact - 1.0).abs() < 0.03);
-        assert!(l5.relative_change.abs() < 0.06, "change {}", l5.relative_change);
+        assert!(
+            l5.relative_change.abs() < 0.06,
+            "change {}",
+            l5.relative_change
+        );
         assert!(!l5.flagged);
         let (up, rep_up) = resample_labels(&down, [1e-3; 3], &ResampleOptions::default()).unwrap();
         assert_eq!(up.dims(), [32, 32, 32]);
@@ -678,7 +709,11 @@ mod tests {
     fn preserve_thin_rescues_a_sheet() {
         // A one-voxel sheet of label 5 at k = 14 in label 1, resampled to 3 mm: no target
         // centre (old k = 1, 4, …, 13, 16, …) falls on it.
-        let v = vol([30, 30, 30], [1e-3; 3], |_, _, k| if k == 14 { 5 } else { 1 });
+        let v = vol(
+            [30, 30, 30],
+            [1e-3; 3],
+            |_, _, k| if k == 14 { 5 } else { 1 },
+        );
         let (plain, rep) = resample_labels(&v, [3e-3; 3], &ResampleOptions::default()).unwrap();
         assert_eq!(plain.count(5), 0);
         assert_eq!(rep.vanished(), vec![5]);

@@ -7,8 +7,13 @@ use rayon::prelude::*;
 /// Apply `f(scratch, line)` in place to every line of `data` (x-fastest, `dims`) along
 /// `axis` (0, 1 or 2). `init` makes one scratch value per rayon task; `f` must overwrite
 /// whatever it reads from the scratch, so that results never depend on task scheduling.
-pub(crate) fn for_each_line<T, S, I, F>(data: &mut [T], dims: [usize; 3], axis: usize, init: I, f: F)
-where
+pub(crate) fn for_each_line<T, S, I, F>(
+    data: &mut [T],
+    dims: [usize; 3],
+    axis: usize,
+    init: I,
+    f: F,
+) where
     T: Copy + Send + Sync + Default,
     S: Send,
     I: Fn() -> S + Sync + Send,
@@ -79,11 +84,17 @@ mod tests {
         let n = 60;
         for axis in 0..3 {
             let mut d: Vec<u32> = (0..n as u32).collect();
-            for_each_line(&mut d, dims, axis, || (), |_, line| {
-                for t in 1..line.len() {
-                    line[t] += line[t - 1];
-                }
-            });
+            for_each_line(
+                &mut d,
+                dims,
+                axis,
+                || (),
+                |_, line| {
+                    for t in 1..line.len() {
+                        line[t] += line[t - 1];
+                    }
+                },
+            );
             for k in 0..5 {
                 for j in 0..4 {
                     for i in 0..3 {

@@ -40,8 +40,8 @@ pub use components::{
 pub use distance::{edt, edt_squared, signed_distance};
 pub use filters::{gaussian, gaussian_mask, majority_filter, mean_filter, median_filter};
 pub use labels::{
-    label_mask, merge_labels, paint, resample_labels, smooth_labels, LabelChange,
-    ResampleOptions, ResampleReport,
+    label_mask, merge_labels, paint, resample_labels, smooth_labels, LabelChange, ResampleOptions,
+    ResampleReport,
 };
 pub use morphology::{close, dilate, erode, open};
 

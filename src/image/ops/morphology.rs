@@ -61,7 +61,11 @@ fn erode_impl(mask: &Mask, r_m: f64, outside_is_background: bool) -> Mask {
         let mut d2 = dbg;
         if outside_is_background {
             // The nearest point outside the grid is the nearest face's outer neighbour.
-            let c = [idx % dims[0], (idx / dims[0]) % dims[1], idx / (dims[0] * dims[1])];
+            let c = [
+                idx % dims[0],
+                (idx / dims[0]) % dims[1],
+                idx / (dims[0] * dims[1]),
+            ];
             for a in 0..3 {
                 let steps = (c[a] + 1).min(dims[a] - c[a]) as f64;
                 d2 = d2.min((steps * s[a]).powi(2));
@@ -99,7 +103,9 @@ mod tests {
         for dk in -n..=n {
             for dj in -n..=n {
                 for di in -n..=n {
-                    let d2 = (di as f64 * s[0]).powi(2) + (dj as f64 * s[1]).powi(2) + (dk as f64 * s[2]).powi(2);
+                    let d2 = (di as f64 * s[0]).powi(2)
+                        + (dj as f64 * s[1]).powi(2)
+                        + (dk as f64 * s[2]).powi(2);
                     if d2 <= r * r * (1.0 + 1e-9) {
                         v.push([di, dj, dk]);
                     }
@@ -116,7 +122,9 @@ mod tests {
             assert_eq!(dilate(&m, r).unwrap().count(true), n, "r = {r}");
         }
         // Anisotropic (1, 2, 1) mm, r = 1.5 mm: centre, ±x, ±z, and the four (±1, 0, ±1).
-        let a = mask_from([5, 5, 5], [1e-3, 2e-3, 1e-3], |i, j, k| (i, j, k) == (2, 2, 2));
+        let a = mask_from([5, 5, 5], [1e-3, 2e-3, 1e-3], |i, j, k| {
+            (i, j, k) == (2, 2, 2)
+        });
         assert_eq!(dilate(&a, 1.5e-3).unwrap().count(true), 9);
         assert!(dilate(&m, -1.0).is_err());
         assert!(erode(&m, f64::NAN).is_err());
@@ -124,7 +132,9 @@ mod tests {
 
     #[test]
     fn erosion_of_cubes_and_the_border() {
-        let cube = mask_from([9, 9, 9], [1e-3; 3], |i, j, k| [i, j, k].iter().all(|&x| (2..7).contains(&x)));
+        let cube = mask_from([9, 9, 9], [1e-3; 3], |i, j, k| {
+            [i, j, k].iter().all(|&x| (2..7).contains(&x))
+        });
         let e = erode(&cube, 1e-3).unwrap();
         assert_eq!(e.count(true), 27);
         assert!(e.at(3, 3, 3) && !e.at(2, 4, 4));
@@ -142,7 +152,9 @@ mod tests {
         let dims = [8, 7, 6];
         let s = [1e-3, 1.5e-3, 0.8e-3];
         for &(p, r) in &[(0.1, 1.6e-3), (0.7, 1.6e-3), (0.85, 2.3e-3)] {
-            let bits: Vec<bool> = (0..dims[0] * dims[1] * dims[2]).map(|_| rng.uniform() < p).collect();
+            let bits: Vec<bool> = (0..dims[0] * dims[1] * dims[2])
+                .map(|_| rng.uniform() < p)
+                .collect();
             let m = mask_from(dims, s, |i, j, k| bits[i + dims[0] * (j + dims[1] * k)]);
             let ball = ball_offsets(s, r);
             let d = dilate(&m, r).unwrap();
@@ -171,13 +183,25 @@ mod tests {
     fn open_and_close_properties() {
         let mut rng = Rng(5);
         let dims = [10, 9, 8];
-        let bits: Vec<bool> = (0..dims[0] * dims[1] * dims[2]).map(|_| rng.uniform() < 0.55).collect();
-        let m = mask_from(dims, [1e-3; 3], |i, j, k| bits[i + dims[0] * (j + dims[1] * k)]);
+        let bits: Vec<bool> = (0..dims[0] * dims[1] * dims[2])
+            .map(|_| rng.uniform() < 0.55)
+            .collect();
+        let m = mask_from(dims, [1e-3; 3], |i, j, k| {
+            bits[i + dims[0] * (j + dims[1] * k)]
+        });
         let r = 1.5e-3;
         let o = open(&m, r).unwrap();
         let c = close(&m, r).unwrap();
-        assert_eq!(difference(&o, &m).unwrap().count(true), 0, "opening is anti-extensive");
-        assert_eq!(difference(&m, &c).unwrap().count(true), 0, "closing is extensive");
+        assert_eq!(
+            difference(&o, &m).unwrap().count(true),
+            0,
+            "opening is anti-extensive"
+        );
+        assert_eq!(
+            difference(&m, &c).unwrap().count(true),
+            0,
+            "closing is extensive"
+        );
         assert_eq!(open(&o, r).unwrap(), o, "opening is idempotent");
         assert_eq!(close(&c, r).unwrap(), c, "closing is idempotent");
         assert_eq!(union(&o, &c).unwrap(), c);
@@ -191,7 +215,8 @@ mod tests {
         assert_eq!(c.count(true), 9 * 25);
         // A 3×3×3 cube with a one-voxel spike: opening with r = 1 mm (the 6-cross).
         let spiky = mask_from([11, 7, 7], [1e-3; 3], |i, j, k| {
-            ((2..5).contains(&i) && (2..5).contains(&j) && (2..5).contains(&k)) || (j == 3 && k == 3 && (5..9).contains(&i))
+            ((2..5).contains(&i) && (2..5).contains(&j) && (2..5).contains(&k))
+                || (j == 3 && k == 3 && (5..9).contains(&i))
         });
         let o = open(&spiky, 1e-3).unwrap();
         assert!(!o.at(7, 3, 3) && !o.at(8, 3, 3));
