@@ -6,6 +6,7 @@
 
 mod error;
 pub mod nifti_io;
+pub mod ops;
 pub mod stl;
 pub mod volume;
 
