@@ -121,16 +121,14 @@ impl Kernel1d {
                 }
             }
             Kernel1d::Fir { taps } => {
+                // Replicate-padded copy, then a clamp-free dot product per output.
                 let r = taps.len() / 2;
                 buf.clear();
+                buf.extend(std::iter::repeat_n(line[0] as f64, r));
                 buf.extend(line.iter().map(|&x| x as f64));
-                for (t, out) in line.iter_mut().enumerate() {
-                    let mut acc = 0.0;
-                    for (u, &w) in taps.iter().enumerate() {
-                        let s = (t + u).saturating_sub(r).min(n - 1);
-                        acc += w * buf[s];
-                    }
-                    *out = acc as f32;
+                buf.extend(std::iter::repeat_n(line[n - 1] as f64, r));
+                for (out, win) in line.iter_mut().zip(buf.windows(taps.len())) {
+                    *out = win.iter().zip(taps).map(|(x, w)| x * w).sum::<f64>() as f32;
                 }
             }
         }
@@ -151,12 +149,29 @@ impl Kernel1d {
 /// Hence a constant image stays constant, and mass is preserved for content farther than
 /// about `8σ` from the border (the recursion's exponential tail, unlike a true Gaussian's,
 /// holds ≈ 10⁻⁴ of the mass beyond 6σ). `sigma_m = 0` returns
-/// a copy. Fails if `sigma_m` is negative or not finite.
+/// a copy. Fails if `sigma_m` is negative, not finite, or above ten times the volume's
+/// largest extent.
 pub fn gaussian(img: &GreyVolume, sigma_m: f64) -> Result<GreyVolume, ImageError> {
-    check_nonneg("gaussian sigma", sigma_m)?;
+    check_sigma("gaussian sigma", img, sigma_m)?;
     let mut out = img.clone();
     gaussian_in_place(&mut out, sigma_m);
     Ok(out)
+}
+
+/// An error unless `sigma_m` is finite, `≥ 0` and at most ten times the largest physical
+/// extent of `v`'s grid (beyond that the result is the mean and the padding would be huge).
+pub(crate) fn check_sigma<T>(name: &str, v: &Volume<T>, sigma_m: f64) -> Result<(), ImageError> {
+    check_nonneg(name, sigma_m)?;
+    let d = v.dims();
+    let s = v.spacing();
+    let extent = (0..3).map(|a| d[a] as f64 * s[a]).fold(0.0, f64::max);
+    if sigma_m > 10.0 * extent {
+        return Err(ImageError::InvalidArgument {
+            name: name.to_string(),
+            reason: format!("{sigma_m} m exceeds ten times the volume's extent of {extent} m"),
+        });
+    }
+    Ok(())
 }
 
 /// In-place [`gaussian`] on an already validated `sigma_m`.
@@ -214,7 +229,7 @@ pub fn mean_filter(img: &GreyVolume, radius_voxels: usize) -> GreyVolume {
                 }
                 for (t, out) in line.iter_mut().enumerate() {
                     let lo = t.saturating_sub(r);
-                    let hi = (t + r).min(n - 1);
+                    let hi = t.saturating_add(r).min(n - 1);
                     *out = ((p[hi + 1] - p[lo]) / (hi + 1 - lo) as f64) as f32;
                 }
             },
@@ -228,9 +243,11 @@ pub const MEDIAN_MAX_RADIUS: usize = 3;
 
 /// Median filter over the cube of `(2r+1)³` voxels (`r = radius_voxels ≤ 3`) clipped to the
 /// volume. The median of an even count (only at the border) is the mean of the two middle
-/// values; values are ordered by `f32::total_cmp` (NaN sorts last). Cost `O(N·(2r+1)³)`
-/// by selection (`select_nth_unstable`) on each window: 27 values per voxel at `r = 1`,
-/// 125 at `r = 2`. z-slices run in parallel. Fails if `r > 3` (use [`mean_filter`] or
+/// values; values are ordered by `f32::total_cmp` (NaN sorts last). Method: along each
+/// x-row the `(2r+1)²` values of every (y, z) window column are sorted once, and each
+/// window's median is found by a (2r+1)-way merge walk over its sorted columns to the
+/// middle, so the cost is `O(N·(2r+1)³)` comparisons (about 14·3 per voxel at `r = 1`,
+/// 63·5 at `r = 2`) plus one small sort per column. z-slices run in parallel. Fails if `r > 3` (use [`mean_filter`] or
 /// [`gaussian`] for wider smoothing, or [`majority_filter`] for masks).
 pub fn median_filter(img: &GreyVolume, radius_voxels: usize) -> Result<GreyVolume, ImageError> {
     let r = radius_voxels;
@@ -248,45 +265,69 @@ pub fn median_filter(img: &GreyVolume, radius_voxels: usize) -> Result<GreyVolum
     }
     let [nx, ny, nz] = img.dims();
     let src = img.data();
+    let cap = (2 * r + 1) * (2 * r + 1);
     out.data_mut()
         .par_chunks_mut(nx * ny)
         .enumerate()
         .for_each_init(
-            || Vec::with_capacity((2 * r + 1).pow(3)),
-            |win: &mut Vec<f32>, (k, slice)| {
+            || vec![0.0f32; nx * cap],
+            |cols: &mut Vec<f32>, (k, slice)| {
                 let (k0, k1) = (k.saturating_sub(r), (k + r).min(nz - 1));
                 for j in 0..ny {
                     let (j0, j1) = (j.saturating_sub(r), (j + r).min(ny - 1));
+                    let clen = (j1 + 1 - j0) * (k1 + 1 - k0);
+                    // Sort each (j, k)-column of the window once; it serves 2r+1 windows.
                     for i in 0..nx {
-                        let (i0, i1) = (i.saturating_sub(r), (i + r).min(nx - 1));
-                        win.clear();
+                        let col = &mut cols[i * clen..(i + 1) * clen];
+                        let mut t = 0;
                         for kk in k0..=k1 {
                             for jj in j0..=j1 {
-                                let base = nx * (jj + ny * kk);
-                                win.extend_from_slice(&src[base + i0..=base + i1]);
+                                col[t] = src[i + nx * (jj + ny * kk)];
+                                t += 1;
                             }
                         }
-                        let len = win.len();
-                        let m = len / 2;
-                        let (lower, mid, _) = win.select_nth_unstable_by(m, |a, b| a.total_cmp(b));
-                        let mid = *mid;
-                        slice[i + nx * j] = if len % 2 == 1 {
-                            mid
-                        } else {
-                            let below = lower.iter().copied().fold(f32::NEG_INFINITY, |a, b| {
-                                if b.total_cmp(&a).is_gt() {
-                                    b
-                                } else {
-                                    a
-                                }
-                            });
-                            0.5 * (below + mid)
-                        };
+                        col.sort_unstable_by(|a, b| a.total_cmp(b));
+                    }
+                    for i in 0..nx {
+                        let (i0, i1) = (i.saturating_sub(r), (i + r).min(nx - 1));
+                        slice[i + nx * j] = merged_median(&cols[i0 * clen..(i1 + 1) * clen], clen);
                     }
                 }
             },
         );
     Ok(out)
+}
+
+/// The median of the union of the sorted runs `runs[c·len..(c+1)·len]` (at most 7 runs),
+/// by a k-way merge walk to the middle: the middle value, or for an even total the mean of
+/// the two middle values.
+fn merged_median(runs: &[f32], len: usize) -> f32 {
+    let nr = runs.len() / len;
+    let total = runs.len();
+    let m = total / 2;
+    let mut pos = [0usize; 2 * MEDIAN_MAX_RADIUS + 1];
+    let (mut prev, mut cur) = (f32::NAN, f32::NAN);
+    for _ in 0..=m {
+        let mut best = usize::MAX;
+        for c in 0..nr {
+            if pos[c] < len
+                && (best == usize::MAX
+                    || runs[c * len + pos[c]]
+                        .total_cmp(&runs[best * len + pos[best]])
+                        .is_lt())
+            {
+                best = c;
+            }
+        }
+        prev = cur;
+        cur = runs[best * len + pos[best]];
+        pos[best] += 1;
+    }
+    if total % 2 == 1 {
+        cur
+    } else {
+        0.5 * (prev + cur)
+    }
 }
 
 /// Binary median (majority vote) over the cube of `(2r+1)³` voxels clipped to the volume:
@@ -316,12 +357,12 @@ pub fn majority_filter(mask: &Mask, radius_voxels: usize) -> Mask {
                     p.push(acc);
                 }
                 for (t, out) in line.iter_mut().enumerate() {
-                    *out = p[(t + r).min(n - 1) + 1] - p[t.saturating_sub(r)];
+                    *out = p[t.saturating_add(r).min(n - 1) + 1] - p[t.saturating_sub(r)];
                 }
             },
         );
     }
-    let clipped = |t: usize, n: usize| (t + r).min(n - 1) + 1 - t.saturating_sub(r);
+    let clipped = |t: usize, n: usize| t.saturating_add(r).min(n - 1) + 1 - t.saturating_sub(r);
     let mut out = mask.clone();
     for (idx, (o, &c)) in out.data_mut().iter_mut().zip(counts.data()).enumerate() {
         let [i, j, k] = [
@@ -410,6 +451,7 @@ mod tests {
             .for_each(|x| *x = rng.uniform() as f32);
         assert_eq!(gaussian(&r, 0.0).unwrap(), r);
         assert!(gaussian(&r, -1.0).is_err());
+        assert!(gaussian(&r, 1.0).is_err(), "sigma of 1 m on a 2 cm volume");
         // A linear ramp is preserved away from the border (the kernel is symmetric).
         let mut ramp =
             Volume::new([80, 1, 1], axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
@@ -503,6 +545,39 @@ mod tests {
         .unwrap();
         assert_eq!(median_filter(&two, 1).unwrap().data(), &[2.5, 2.5]);
         assert!(median_filter(&v, 4).is_err());
+    }
+
+    #[test]
+    fn median_filter_matches_brute_force() {
+        let mut rng = Rng(31);
+        let dims = [9, 7, 6];
+        let mut v = Volume::new(dims, axis_aligned_affine([1e-3; 3], [0.0; 3]), 0.0f32).unwrap();
+        // Few distinct values, so ties are frequent.
+        v.data_mut()
+            .iter_mut()
+            .for_each(|x| *x = (rng.uniform() * 6.0).floor() as f32 - 2.0);
+        for r in 1..=3 {
+            let m = median_filter(&v, r).unwrap();
+            for idx in 0..v.len() {
+                let c = v.coords(idx);
+                let mut w = Vec::new();
+                for k in c[2].saturating_sub(r)..=(c[2] + r).min(dims[2] - 1) {
+                    for j in c[1].saturating_sub(r)..=(c[1] + r).min(dims[1] - 1) {
+                        for i in c[0].saturating_sub(r)..=(c[0] + r).min(dims[0] - 1) {
+                            w.push(v.at(i, j, k));
+                        }
+                    }
+                }
+                w.sort_by(|a, b| a.total_cmp(b));
+                let n = w.len();
+                let e = if n % 2 == 1 {
+                    w[n / 2]
+                } else {
+                    0.5 * (w[n / 2 - 1] + w[n / 2])
+                };
+                assert_eq!(m.data()[idx], e, "r = {r} at {c:?}");
+            }
+        }
     }
 
     #[test]

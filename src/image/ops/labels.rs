@@ -23,8 +23,7 @@ use nalgebra::{Matrix4, Vector4};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::check_nonneg;
-use super::filters::gaussian_in_place;
+use super::filters::{check_sigma, gaussian_in_place};
 use crate::image::{axis_aligned_affine, ImageError, LabelVolume, Mask, Volume};
 
 /// The mask of voxels labelled `id`.
@@ -64,7 +63,8 @@ pub struct ResampleOptions {
     /// Gaussian sigma (m) of the indicator smoothing; `None` = half the largest of the old
     /// and new spacings. `Some(0.0)` = no smoothing (trilinear indicators only).
     pub sigma_m: Option<f64>,
-    /// If a label present in the input would vanish, give it back its *ridge* voxels: the
+    /// If a label present in the input would vanish or lose more than `tolerance` of its
+    /// volume, add its *ridge* voxels: the
     /// target voxels where its sampled smoothed indicator is at least half its maximum and
     /// a local maximum along some axis (`≥` both neighbours, `>` at least one; so a thin
     /// sheet comes back as a one-voxel sheet, a thin tube as a line). Rescued
@@ -304,13 +304,14 @@ fn smoothed_crop(labels: &LabelVolume, l: u8, bbox: [[usize; 3]; 2], sigma_m: f6
 }
 
 /// The per-label arg-max on the target grid described by `maps`; returns the target labels
-/// and the ids rescued by `preserve_thin`.
+/// and the ids rescued. `rescue_below = Some(f)`: rescue (add ridge voxels to) every label
+/// that ends with no voxel or fewer than `f ×` its input voxel count.
 fn relabel(
     labels: &LabelVolume,
     dims: [usize; 3],
     maps: &[AxisMap; 3],
     sigma_m: f64,
-    preserve_thin: bool,
+    rescue_below: Option<f64>,
 ) -> (Vec<u8>, Vec<u8>) {
     let (counts, bbox) = label_stats(labels);
     let n = dims[0] * dims[1] * dims[2];
@@ -346,16 +347,17 @@ fn relabel(
     }
     drop(best_val);
     let mut rescued = Vec::new();
-    if !preserve_thin {
+    let Some(fraction) = rescue_below else {
         return (best_lab, rescued);
-    }
+    };
     let mut after = [0usize; 256];
     for &l in &best_lab {
         after[l as usize] += 1;
     }
     let mut taken = vec![false; 0];
     for l in 0..=255u8 {
-        if counts[l as usize] == 0 || after[l as usize] > 0 {
+        let (before, now) = (counts[l as usize], after[l as usize]);
+        if before == 0 || (now > 0 && now as f64 >= fraction * before as f64) {
             continue;
         }
         if taken.is_empty() {
@@ -424,7 +426,7 @@ fn relabel(
             best_lab[g] = l;
             taken[g] = true;
         }
-        if after[l as usize] > 0 {
+        if after[l as usize] > now {
             rescued.push(l);
         }
     }
@@ -435,12 +437,12 @@ fn relabel(
 /// Gaussian-smoothed (sigma `sigma_m`, metres) indicator is largest there (ties → lower
 /// id); see the module documentation. Thin structures (thinner than about σ) may vanish;
 /// use [`resample_labels`] with the same spacing for a report and `preserve_thin`.
-/// Fails if `sigma_m` is negative or not finite.
+/// Fails if `sigma_m` is negative, not finite or above ten times the volume's extent.
 pub fn smooth_labels(labels: &LabelVolume, sigma_m: f64) -> Result<LabelVolume, ImageError> {
-    check_nonneg("label smoothing sigma", sigma_m)?;
+    check_sigma("label smoothing sigma", labels, sigma_m)?;
     let dims = labels.dims();
     let maps = [0, 1, 2].map(|a| AxisMap::new(dims[a], dims[a], 0.0, 1.0));
-    let (data, _) = relabel(labels, dims, &maps, sigma_m, false);
+    let (data, _) = relabel(labels, dims, &maps, sigma_m, None);
     Volume::from_vec(dims, *labels.affine(), data)
 }
 
@@ -461,9 +463,10 @@ pub const RESAMPLE_MAX_VOXELS: usize = 1 << 30;
 /// aliasing when downsampling and rounds staircases when upsampling). The report lists,
 /// per input label, voxels and volume (m³) before and after, and flags labels that vanished
 /// or changed volume by more than `options.tolerance`; `options.preserve_thin` rescues
-/// vanishing labels (see [`ResampleOptions`]).
+/// vanishing or shrinking labels (see [`ResampleOptions`]).
 ///
-/// Fails if a spacing is not finite and positive, sigma or tolerance is invalid, or the
+/// Fails if a spacing is not finite and positive, sigma (as for [`smooth_labels`]) or
+/// tolerance is invalid, or the
 /// target grid would exceed [`RESAMPLE_MAX_VOXELS`].
 pub fn resample_labels(
     labels: &LabelVolume,
@@ -492,7 +495,7 @@ pub fn resample_labels(
         .cloned()
         .fold(0.0, f64::max);
     let sigma_m = options.sigma_m.unwrap_or(0.5 * smax);
-    check_nonneg("resampling sigma", sigma_m)?;
+    check_sigma("resampling sigma", labels, sigma_m)?;
     let mut nd = [0usize; 3];
     let mut c = [0.0; 3];
     let mut total = 1.0f64;
@@ -523,7 +526,12 @@ pub fn resample_labels(
     for row in 0..3 {
         na[(row, 3)] = o[row];
     }
-    let (data, rescued) = relabel(labels, nd, &maps, sigma_m, options.preserve_thin);
+    // Rescue labels whose volume would fall below (1 − tolerance) of the input's.
+    let rescue_below = options.preserve_thin.then(|| {
+        (1.0 - options.tolerance) * labels.voxel_volume()
+            / (na.fixed_view::<3, 3>(0, 0).determinant().abs())
+    });
+    let (data, rescued) = relabel(labels, nd, &maps, sigma_m, rescue_below);
     let out = Volume::from_vec(nd, na, data)?;
 
     let (before, _) = label_stats(labels);
@@ -703,6 +711,56 @@ mod tests {
         assert!(rep_up.labels[1].relative_change.abs() < 0.06);
         assert_eq!(up.at(16, 16, 16), 5);
         assert_eq!(up.at(0, 0, 0), 0);
+    }
+
+    #[test]
+    fn preserve_thin_keeps_a_curved_membrane() {
+        // A 1 mm spherical membrane (label 6, radius 10 mm) between labels 3 and 4.
+        let c = 15.5;
+        let v = vol([32, 32, 32], [1e-3; 3], |i, j, k| {
+            let rho =
+                ((i as f64 - c).powi(2) + (j as f64 - c).powi(2) + (k as f64 - c).powi(2)).sqrt();
+            if rho < 10.0 {
+                4
+            } else if rho < 11.0 {
+                6
+            } else {
+                3
+            }
+        });
+        let (_, plain) = resample_labels(&v, [2e-3; 3], &ResampleOptions::default()).unwrap();
+        let m = |r: &ResampleReport| r.labels.iter().find(|c| c.label == 6).unwrap().clone();
+        assert!(m(&plain).relative_change < -0.2 && m(&plain).flagged);
+        let opts = ResampleOptions {
+            preserve_thin: true,
+            ..Default::default()
+        };
+        let (out, kept) = resample_labels(&v, [2e-3; 3], &opts).unwrap();
+        let k6 = m(&kept);
+        assert!(
+            k6.rescued && k6.relative_change > -0.2,
+            "change {}",
+            k6.relative_change
+        );
+        // The membrane still separates inside from outside: no 6-neighbour pair 3–4.
+        for idx in 0..out.len() {
+            let [i, j, k] = out.coords(idx);
+            if out.data()[idx] != 4 {
+                continue;
+            }
+            for d in [[1, 0, 0], [0, 1, 0], [0, 0, 1]] {
+                for sgn in [-1isize, 1] {
+                    let q = [
+                        i as isize + sgn * d[0],
+                        j as isize + sgn * d[1],
+                        k as isize + sgn * d[2],
+                    ];
+                    if out.contains(q[0], q[1], q[2]) {
+                        assert_ne!(out.at(q[0] as usize, q[1] as usize, q[2] as usize), 3);
+                    }
+                }
+            }
+        }
     }
 
     #[test]

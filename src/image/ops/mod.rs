@@ -146,6 +146,41 @@ mod tests {
         assert!(!Connectivity::Eighteen.offsets().contains(&[1, 1, 1]));
     }
 
+    /// Parallel operations give bit-identical results on 1 and 3 threads.
+    #[test]
+    fn results_do_not_depend_on_the_thread_count() {
+        let mut rng = test_util::Rng(17);
+        let dims = [23, 19, 17];
+        let bits: Vec<bool> = (0..dims[0] * dims[1] * dims[2])
+            .map(|_| rng.uniform() < 0.3)
+            .collect();
+        let m = test_util::mask_from(dims, [1e-3, 1.2e-3, 0.9e-3], |i, j, k| {
+            bits[i + dims[0] * (j + dims[1] * k)]
+        });
+        let grey = m.map(|&b| if b { 1.0f32 } else { 0.0 });
+        let labels = m.map(|&b| b as u8 * 3);
+        let run = || {
+            (
+                edt_squared(&m),
+                gaussian(&grey, 3e-3).unwrap(),
+                median_filter(&grey, 1).unwrap(),
+                mean_filter(&grey, 2),
+                resample_labels(&labels, [2e-3; 3], &ResampleOptions::default())
+                    .unwrap()
+                    .0,
+            )
+        };
+        let pool = |n| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(n)
+                .build()
+                .unwrap()
+        };
+        let one = pool(1).install(run);
+        let three = pool(3).install(run);
+        assert!(one == three);
+    }
+
     #[test]
     fn nonneg_check() {
         assert!(check_nonneg("r", 0.0).is_ok());
