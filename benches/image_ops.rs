@@ -170,11 +170,25 @@ fn main() {
             );
         }),
     ));
-    println!("\n{:<32} {:>10}", "operation", "median s");
+    let thin = ResampleOptions {
+        preserve_thin: true,
+        ..Default::default()
+    };
+    let mut report_thin = None;
+    rows.push((
+        "resample_labels 2 mm, preserve_thin",
+        median_of_3(|| {
+            report_thin = Some(ops::resample_labels(&labels, [2e-3; 3], &thin).unwrap().1);
+        }),
+    ));
+    println!("\n{:<36} {:>10}", "operation", "median s");
     for (name, t) in &rows {
-        println!("{name:<32} {t:>10.3}");
+        println!("{name:<36} {t:>10.3}");
     }
     if let Some(r) = report {
         println!("\nresample report:\n{r}");
+    }
+    if let Some(r) = report_thin {
+        println!("resample report with preserve_thin:\n{r}");
     }
 }

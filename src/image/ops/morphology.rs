@@ -13,9 +13,9 @@
 //!
 //! Border convention: [`erode`] treats everything outside the volume as background, like
 //! `scipy.ndimage.binary_erosion(border_value=0)`, so objects touching the border erode
-//! from it. [`close`] instead erodes with the outside treated as foreground (as ITK's
-//! "safe border" closing does by padding), so closing is extensive (`M ⊆ close(M)`) even
-//! for objects that touch the border. The comparison `≤ r` carries a relative tolerance of
+//! from it. [`close`] instead erodes with the outside treated as foreground (the effect of
+//! padding the volume before closing and cropping after), so closing is extensive
+//! (`M ⊆ close(M)`) even for objects that touch the border. The comparison `≤ r` carries a relative tolerance of
 //! `1e-9` so that lattice points at exactly `r` are inside the ball despite rounding.
 //! Cost: one or two EDTs, linear in the voxel count.
 //!
