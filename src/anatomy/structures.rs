@@ -171,8 +171,7 @@ impl StructureTable {
                 return Err(invalid(&s.key, format!("id {} is used twice", s.id)));
             }
             let snake = !s.key.is_empty()
-                && s
-                    .key
+                && s.key
                     .chars()
                     .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_');
             if !snake {
@@ -213,7 +212,9 @@ impl StructureTable {
                     if a.is_empty() || b.is_empty() || a.iter().any(|x| b.contains(x)) {
                         return Err(invalid(
                             &s.key,
-                            format!("compartment sides {a:?} and {b:?} must be non-empty and disjoint"),
+                            format!(
+                                "compartment sides {a:?} and {b:?} must be non-empty and disjoint"
+                            ),
                         ));
                     }
                 }

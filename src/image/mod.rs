@@ -12,8 +12,9 @@ pub mod volume;
 
 pub use error::ImageError;
 pub use nifti_io::{
-    read_grey, read_labels, read_labels_u16, read_meta, write_grey, write_grey_with, write_labels,
-    write_labels_u16, write_labels_with, AffineSource, NiftiMeta, NiftiWriteOptions,
+    read_grey, read_labels, read_labels_bytes, read_labels_u16, read_meta, write_grey,
+    write_grey_with, write_labels, write_labels_u16, write_labels_with, AffineSource, NiftiMeta,
+    NiftiWriteOptions,
 };
 pub use stl::{
     paint_mesh, read_stl, voxelise, voxelise_with, write_stl_binary, MeshError, OverwriteRule,

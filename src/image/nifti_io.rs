@@ -134,6 +134,24 @@ pub fn read_labels(path: impl AsRef<Path>) -> Result<LabelVolume, ImageError> {
     read_integral(path.as_ref(), 255.0, |v| v as u8)
 }
 
+/// Read a label volume from the bytes of a `.nii` or `.nii.gz` file held in memory (e.g. an
+/// embedded resource); `origin` names it in errors. Gzip is detected by its magic bytes.
+pub fn read_labels_bytes(
+    origin: impl AsRef<Path>,
+    bytes: &[u8],
+) -> Result<LabelVolume, ImageError> {
+    let origin = origin.as_ref();
+    if bytes.starts_with(&[0x1f, 0x8b]) {
+        let mut raw = Vec::new();
+        MultiGzDecoder::new(bytes)
+            .read_to_end(&mut raw)
+            .map_err(|e| nifti_err(origin, format!("corrupt gzip stream: {e}")))?;
+        read_integral_bytes(origin, &raw, 255.0, |v| v as u8)
+    } else {
+        read_integral_bytes(origin, bytes, 255.0, |v| v as u8)
+    }
+}
+
 /// Read a wide label volume (`u16` ids), accepting values in `0..=65535` under the same
 /// rules as [`read_labels`].
 pub fn read_labels_u16(path: impl AsRef<Path>) -> Result<LabelVolume16, ImageError> {
@@ -651,13 +669,22 @@ fn read_integral<T>(
     cast: impl Fn(f64) -> T,
 ) -> Result<Volume<T>, ImageError> {
     let bytes = load(path, None)?;
+    read_integral_bytes(path, &bytes, max, cast)
+}
+
+fn read_integral_bytes<T>(
+    path: &Path,
+    bytes: &[u8],
+    max: f64,
+    cast: impl Fn(f64) -> T,
+) -> Result<Volume<T>, ImageError> {
     let parsed = parse(path, &bytes)?;
     check_data_len(path, &parsed, bytes.len())?;
     let dims = parsed.meta.dims;
     let mut out = Vec::with_capacity(voxel_count(&dims));
     let (slope, inter) = parsed.scaling;
     let dname = parsed.dtype.name();
-    decode(&parsed, &bytes, |idx, v| {
+    decode(&parsed, bytes, |idx, v| {
         let v = if slope != 0.0 { slope * v + inter } else { v };
         if !(0.0..=max).contains(&v) || v.fract() != 0.0 {
             let (i, j, k) = (

@@ -58,15 +58,6 @@ impl<T: Clone> Volume<T> {
         })
     }
 
-    /// A volume on the same grid (dims and affine) as `self`, filled with `fill`.
-    pub fn like<U: Clone>(&self, fill: U) -> Volume<U> {
-        Volume {
-            dims: self.dims,
-            affine: self.affine,
-            data: vec![fill; self.data.len()],
-        }
-    }
-
     /// Apply `f` to every voxel, keeping the grid.
     pub fn map<U, F: Fn(&T) -> U>(&self, f: F) -> Volume<U> {
         Volume {
@@ -96,6 +87,15 @@ impl<T> Volume<T> {
             });
         }
         Ok(Self { dims, affine, data })
+    }
+
+    /// A volume on the same grid (dims and affine) as `self`, filled with `fill`.
+    pub fn like<U: Clone>(&self, fill: U) -> Volume<U> {
+        Volume {
+            dims: self.dims,
+            affine: self.affine,
+            data: vec![fill; self.data.len()],
+        }
     }
 
     /// Grid dimensions `[nx, ny, nz]`.
