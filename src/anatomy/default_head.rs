@@ -345,22 +345,29 @@ pub fn build_default_head(inputs: &HeadInputs, opts: &HeadOptions) -> Result<Bui
     st.lap("voxelise surfaces");
 
     // --- Atlas maps sampled at the template position of every voxel centre.
-    let sample = |v: &GreyVolume| -> GreyVolume {
+    // Grid voxel → template voxel of `v` is one affine map: A_v⁻¹ · S⁻¹ · A_grid.
+    let sample = |v: &GreyVolume| -> Result<GreyVolume, HeadError> {
+        let inv_v = v.affine().try_inverse().ok_or_else(|| HeadError::Option {
+            name: "atlas affine",
+            reason: "singular".into(),
+        })?;
+        let s_inv = Matrix4::from_diagonal(&nalgebra::Vector4::new(
+            1.0 / s[0],
+            1.0 / s[1],
+            1.0 / s[2],
+            1.0,
+        ));
+        let m = inv_v * s_inv * grid.affine();
         let mut out = grid.like(0.0f32);
-        let dims = grid.dims();
-        for k in 0..dims[2] {
-            for j in 0..dims[1] {
-                for i in 0..dims[0] {
-                    let p = grid.voxel_to_world([i as f64, j as f64, k as f64]);
-                    let val = trilinear(v, v.world_to_voxel(to_template(p))) / 255.0;
-                    out.set(i, j, k, val);
-                }
-            }
+        for (n, o) in out.data_mut().iter_mut().enumerate() {
+            let [i, j, k] = grid.coords(n);
+            let c = m * nalgebra::Vector4::new(i as f64, j as f64, k as f64, 1.0);
+            *o = trilinear(v, [c[0], c[1], c[2]]) / 255.0;
         }
-        out
+        Ok(out)
     };
-    let gm = sample(&inputs.gm);
-    let wm = sample(&inputs.wm);
+    let gm = sample(&inputs.gm)?;
+    let wm = sample(&inputs.wm)?;
     st.lap("sample atlas");
 
     // --- Brain tissue: GM + WM probability ≥ 0.5 inside the inner skull, one component.
