@@ -78,7 +78,11 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
             write_labels(&out, &head.labels)?;
             write_labels(&compartments, &head.compartments)?;
-            println!("wrote {} and {}", out.display(), compartments.display());
+            emit(&format!(
+                "wrote {} and {}\n",
+                out.display(),
+                compartments.display()
+            ))?;
         }
         Command::Inspect {
             labels,
@@ -102,15 +106,25 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 None
             };
             let report = inspect(&lab, &table, &density, comp.as_ref())?;
-            print!("{report}");
+            emit(&report.to_string())?;
             if let Some(dir) = png.parent().filter(|d| !d.as_os_str().is_empty()) {
                 std::fs::create_dir_all(dir)?;
             }
             write_montage(&png, &lab, &table, 2)?;
-            println!("montage: {}", png.display());
+            emit(&format!("montage: {}\n", png.display()))?;
         }
     }
     Ok(())
+}
+
+/// Write to standard output; a closed pipe (e.g. `| head`) ends the output quietly.
+fn emit(text: &str) -> std::io::Result<()> {
+    use std::io::Write;
+    let mut out = std::io::stdout().lock();
+    match out.write_all(text.as_bytes()).and_then(|_| out.flush()) {
+        Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => std::process::exit(0),
+        r => r,
+    }
 }
 
 fn main() -> ExitCode {
