@@ -208,16 +208,15 @@ impl StructureTable {
                         return Err(invalid(&s.key, "membrane has an empty side".into()));
                     }
                 }
-                Some(MembraneRule::CompartmentInterface { a, b, .. }) => {
-                    if a.is_empty() || b.is_empty() || a.iter().any(|x| b.contains(x)) {
-                        return Err(invalid(
-                            &s.key,
-                            format!(
-                                "compartment sides {a:?} and {b:?} must be non-empty and disjoint"
-                            ),
-                        ));
-                    }
+                Some(MembraneRule::CompartmentInterface { a, b, .. })
+                    if a.is_empty() || b.is_empty() || a.iter().any(|x| b.contains(x)) =>
+                {
+                    return Err(invalid(
+                        &s.key,
+                        format!("compartment sides {a:?} and {b:?} must be non-empty and disjoint"),
+                    ));
                 }
+                Some(MembraneRule::CompartmentInterface { .. }) => {}
                 None => {}
             }
         }

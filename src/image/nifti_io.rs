@@ -678,7 +678,7 @@ fn read_integral_bytes<T>(
     max: f64,
     cast: impl Fn(f64) -> T,
 ) -> Result<Volume<T>, ImageError> {
-    let parsed = parse(path, &bytes)?;
+    let parsed = parse(path, bytes)?;
     check_data_len(path, &parsed, bytes.len())?;
     let dims = parsed.meta.dims;
     let mut out = Vec::with_capacity(voxel_count(&dims));
