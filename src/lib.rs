@@ -10,3 +10,4 @@
 
 pub mod anatomy;
 pub mod image;
+pub mod material;

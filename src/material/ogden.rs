@@ -1,0 +1,177 @@
+//! Compressible Ogden-N hyperelasticity, Abaqus form.
+//!
+//! U = Σ_i 2μ_i/α_i² (λ̄1^α_i + λ̄2^α_i + λ̄3^α_i − 3) + (1/D1)(J − 1)²,
+//! λ̄_a = J^(−1/3) λ_a, λ_a² the eigenvalues of C = FᵀF, J = det F (energy in J/m³).
+//! Initial shear modulus μ0 = Σ μ_i, bulk modulus K0 = 2/D1.
+//!
+//! Stress: principal isochoric Kirchhoff stresses
+//! τ̄_a = Σ_i (2μ_i/α_i) (λ̄_a^α_i − ⅓ Σ_b λ̄_b^α_i), pressure p = (2/D1)(J − 1), and
+//! S = Σ_a (τ̄_a/λ_a²) N_a⊗N_a + J p C⁻¹ (N_a the eigenvectors of C), σ = F S Fᵀ/J =
+//! Σ_a τ̄_a/J n_a⊗n_a + p I. Powers are formed as exp(α ln λ̄) for accuracy at |α| ≈ 20.
+
+use nalgebra::{Matrix3, Vector3};
+
+use super::error::{invalid, positive, MaterialError};
+use super::tensor::{spectral, sym_eigen3};
+use super::viscoelastic::{ElasticBase, Pk2Split};
+use super::Moduli;
+
+/// Ogden-N parameters (validated).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Ogden {
+    mu: Vec<f64>,
+    alpha: Vec<f64>,
+    /// 2μ_i/α_i, precomputed.
+    coef: Vec<f64>,
+    d1: f64,
+    density: f64,
+}
+
+impl Ogden {
+    /// Builds and validates an Ogden model for material `key`: μ_i (Pa) and α_i (–) of equal
+    /// length ≥ 1, α_i ≠ 0, μ0 = Σ μ_i > 0, D1 > 0 (1/Pa), ρ > 0 (kg/m³).
+    pub fn new(
+        key: &str,
+        mu: &[f64],
+        alpha: &[f64],
+        d1: f64,
+        density: f64,
+    ) -> Result<Self, MaterialError> {
+        if mu.is_empty() || mu.len() != alpha.len() {
+            return Err(invalid(
+                key,
+                "alpha",
+                alpha.len() as f64,
+                &format!("needs ≥ 1 term and as many entries as mu ({})", mu.len()),
+            ));
+        }
+        for (i, (&m, &a)) in mu.iter().zip(alpha).enumerate() {
+            if !m.is_finite() {
+                return Err(invalid(key, &format!("mu[{i}]"), m, "must be finite"));
+            }
+            if !(a.is_finite() && a != 0.0) {
+                return Err(invalid(
+                    key,
+                    &format!("alpha[{i}]"),
+                    a,
+                    "must be finite and ≠ 0",
+                ));
+            }
+        }
+        let mu0: f64 = mu.iter().sum();
+        if mu0 <= 0.0 {
+            return Err(invalid(
+                key,
+                "mu",
+                mu0,
+                "the initial shear modulus Σ mu_i must be > 0",
+            ));
+        }
+        positive(key, "d1", d1)?;
+        positive(key, "density", density)?;
+        Ok(Self {
+            coef: mu.iter().zip(alpha).map(|(m, a)| 2.0 * m / a).collect(),
+            mu: mu.to_vec(),
+            alpha: alpha.to_vec(),
+            d1,
+            density,
+        })
+    }
+
+    /// Shear moduli μ_i (Pa).
+    pub fn mu(&self) -> &[f64] {
+        &self.mu
+    }
+    /// Exponents α_i.
+    pub fn alpha(&self) -> &[f64] {
+        &self.alpha
+    }
+    /// Compressibility D1 (1/Pa).
+    pub fn d1(&self) -> f64 {
+        self.d1
+    }
+
+    /// Principal isochoric Kirchhoff stresses τ̄_a (Pa) for the logarithms of the deviatoric
+    /// principal stretches ln λ̄_a.
+    #[inline]
+    pub fn principal_kirchhoff_iso(&self, ln_bar: &[f64; 3]) -> [f64; 3] {
+        let mut tau = [0.0; 3];
+        for (&a, &k) in self.alpha.iter().zip(&self.coef) {
+            let p0 = (a * ln_bar[0]).exp();
+            let p1 = (a * ln_bar[1]).exp();
+            let p2 = (a * ln_bar[2]).exp();
+            let mean = (p0 + p1 + p2) * (1.0 / 3.0);
+            tau[0] += k * (p0 - mean);
+            tau[1] += k * (p1 - mean);
+            tau[2] += k * (p2 - mean);
+        }
+        tau
+    }
+
+    /// Isochoric energy Σ 2μ_i/α_i² (Σ_a λ̄_a^α_i − 3) from ln λ̄_a (J/m³).
+    pub fn energy_iso(&self, ln_bar: &[f64; 3]) -> f64 {
+        self.alpha
+            .iter()
+            .zip(&self.coef)
+            .map(|(&a, &k)| {
+                k / a
+                    * ((a * ln_bar[0]).exp() + (a * ln_bar[1]).exp() + (a * ln_bar[2]).exp() - 3.0)
+            })
+            .sum()
+    }
+
+    /// Volumetric Kirchhoff pressure J p = J (2/D1)(J − 1) (Pa).
+    #[inline]
+    pub fn kirchhoff_pressure(&self, j: f64) -> f64 {
+        j * 2.0 / self.d1 * (j - 1.0)
+    }
+}
+
+impl ElasticBase for Ogden {
+    #[inline]
+    fn pk2_split(&self, f: &Matrix3<f64>, _axis: &[f64; 3]) -> Pk2Split {
+        let c = f.transpose() * f;
+        let (w, n) = sym_eigen3(&c);
+        let j = f.determinant();
+        let ln_j3 = j.ln() * (1.0 / 3.0);
+        let ln_bar = [
+            0.5 * w[0].ln() - ln_j3,
+            0.5 * w[1].ln() - ln_j3,
+            0.5 * w[2].ln() - ln_j3,
+        ];
+        let tau = self.principal_kirchhoff_iso(&ln_bar);
+        let inv = Vector3::new(1.0 / w[0], 1.0 / w[1], 1.0 / w[2]);
+        let jp = self.kirchhoff_pressure(j);
+        Pk2Split {
+            relaxed: spectral(
+                &Vector3::new(tau[0] * inv[0], tau[1] * inv[1], tau[2] * inv[2]),
+                &n,
+            ),
+            elastic: spectral(&(jp * inv), &n),
+        }
+    }
+
+    fn energy(&self, f: &Matrix3<f64>, _axis: &[f64; 3]) -> f64 {
+        let c = f.transpose() * f;
+        let (w, _) = sym_eigen3(&c);
+        let j = f.determinant();
+        let ln_j3 = j.ln() / 3.0;
+        let ln_bar = [
+            0.5 * w[0].ln() - ln_j3,
+            0.5 * w[1].ln() - ln_j3,
+            0.5 * w[2].ln() - ln_j3,
+        ];
+        self.energy_iso(&ln_bar) + (j - 1.0).powi(2) / self.d1
+    }
+
+    fn density(&self) -> f64 {
+        self.density
+    }
+
+    fn initial_moduli(&self) -> Moduli {
+        Moduli {
+            bulk: 2.0 / self.d1,
+            shear: self.mu.iter().sum(),
+        }
+    }
+}

@@ -1,0 +1,326 @@
+//! Small tensor helpers for the constitutive models: a non-iterative, robust symmetric
+//! 3×3 eigensolver, the 2×2 one, deviatoric parts and a compact storage for symmetric
+//! tensors.
+
+use nalgebra::{Matrix2, Matrix3, Vector2, Vector3};
+
+/// Symmetric 3×3 tensor stored as `[xx, yy, zz, yz, xz, xy]` (Voigt order, no factors).
+pub type Sym6 = [f64; 6];
+
+/// Packs the symmetric part of `m` into [`Sym6`] order `[xx, yy, zz, yz, xz, xy]`.
+#[inline]
+pub fn to_sym6(m: &Matrix3<f64>) -> Sym6 {
+    [
+        m[(0, 0)],
+        m[(1, 1)],
+        m[(2, 2)],
+        0.5 * (m[(1, 2)] + m[(2, 1)]),
+        0.5 * (m[(0, 2)] + m[(2, 0)]),
+        0.5 * (m[(0, 1)] + m[(1, 0)]),
+    ]
+}
+
+/// Unpacks a [`Sym6`] into a full symmetric matrix.
+#[inline]
+pub fn from_sym6(s: &Sym6) -> Matrix3<f64> {
+    Matrix3::new(s[0], s[5], s[4], s[5], s[1], s[3], s[4], s[3], s[2])
+}
+
+/// Deviatoric part dev(A) = A − tr(A)/3 · I.
+#[inline]
+pub fn dev(a: &Matrix3<f64>) -> Matrix3<f64> {
+    let m = a.trace() / 3.0;
+    let mut d = *a;
+    d[(0, 0)] -= m;
+    d[(1, 1)] -= m;
+    d[(2, 2)] -= m;
+    d
+}
+
+/// Symmetric part sym(A) = (A + Aᵀ)/2.
+#[inline]
+pub fn sym(a: &Matrix3<f64>) -> Matrix3<f64> {
+    0.5 * (a + a.transpose())
+}
+
+/// Σ_a w_a v_a ⊗ v_a for the columns v_a of `vecs` (spectral synthesis of a symmetric tensor).
+#[inline]
+pub fn spectral(w: &Vector3<f64>, vecs: &Matrix3<f64>) -> Matrix3<f64> {
+    let mut out = Matrix3::zeros();
+    for a in 0..3 {
+        let v = vecs.column(a);
+        for i in 0..3 {
+            let wi = w[a] * v[i];
+            for j in i..3 {
+                out[(i, j)] += wi * v[j];
+            }
+        }
+    }
+    out[(1, 0)] = out[(0, 1)];
+    out[(2, 0)] = out[(0, 2)];
+    out[(2, 1)] = out[(1, 2)];
+    out
+}
+
+/// Eigen-decomposition of a symmetric 3×3 matrix, A = Σ_a λ_a v_a ⊗ v_a.
+///
+/// Returns the eigenvalues in ascending order and the orthonormal eigenvectors as the
+/// columns of a right-handed rotation matrix. Non-iterative: eigenvalues from the
+/// trigonometric solution of the characteristic cubic of the scaled deviator, the eigenvector
+/// of the best-separated eigenvalue from the largest cross product of rows of A − λI, the
+/// second one from a 2×2 problem in its orthogonal complement, the third as a cross product
+/// (after D. Eberly, "A robust eigensolver for 3×3 symmetric matrices", 2014; own
+/// implementation). Repeated eigenvalues are handled: the vectors stay orthonormal, and a
+/// multiple of the identity gives the identity basis. The eigenvalues are finally refined as
+/// Rayleigh quotients vᵀAv, which makes them accurate to rounding even where the cubic's
+/// angle is ill-conditioned (two nearly equal eigenvalues).
+pub fn sym_eigen3(a: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
+    let (a00, a01, a02, a11, a12, a22) = (
+        a[(0, 0)],
+        0.5 * (a[(0, 1)] + a[(1, 0)]),
+        0.5 * (a[(0, 2)] + a[(2, 0)]),
+        a[(1, 1)],
+        0.5 * (a[(1, 2)] + a[(2, 1)]),
+        a[(2, 2)],
+    );
+    let max0 = a00
+        .abs()
+        .max(a01.abs())
+        .max(a02.abs())
+        .max(a11.abs())
+        .max(a12.abs())
+        .max(a22.abs());
+    if max0 == 0.0 || !max0.is_finite() {
+        let v = if max0 == 0.0 { 0.0 } else { f64::NAN };
+        return (Vector3::repeat(v), Matrix3::identity());
+    }
+    let inv = 1.0 / max0;
+    let (a00, a01, a02, a11, a12, a22) = (
+        a00 * inv,
+        a01 * inv,
+        a02 * inv,
+        a11 * inv,
+        a12 * inv,
+        a22 * inv,
+    );
+    let off = a01 * a01 + a02 * a02 + a12 * a12;
+    let q = (a00 + a11 + a22) / 3.0;
+    let b00 = a00 - q;
+    let b11 = a11 - q;
+    let b22 = a22 - q;
+    let p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0;
+    if p2 <= 1e-300 {
+        return (Vector3::repeat(q * max0), Matrix3::identity());
+    }
+    let p = p2.sqrt();
+    let c00 = b11 * b22 - a12 * a12;
+    let c01 = a01 * b22 - a12 * a02;
+    let c02 = a01 * a12 - b11 * a02;
+    let det = (b00 * c00 - a01 * c01 + a02 * c02) / (p * p2);
+    let half_det = (0.5 * det).clamp(-1.0, 1.0);
+    let angle = half_det.acos() / 3.0;
+    const TWO_THIRDS_PI: f64 = 2.094_395_102_393_195_5;
+    let beta2 = 2.0 * angle.cos();
+    let beta0 = 2.0 * (angle + TWO_THIRDS_PI).cos();
+    let beta1 = -(beta0 + beta2);
+    let eval = [q + p * beta0, q + p * beta1, q + p * beta2];
+    let m = Matrix3::new(a00, a01, a02, a01, a11, a12, a02, a12, a22);
+    let (v0, v1, v2);
+    if half_det >= 0.0 {
+        let w2 = eigenvector0(&m, eval[2]);
+        let w1 = eigenvector1(&m, &w2, eval[1]);
+        v2 = w2;
+        v1 = w1;
+        v0 = w1.cross(&w2);
+    } else {
+        let w0 = eigenvector0(&m, eval[0]);
+        let w1 = eigenvector1(&m, &w0, eval[1]);
+        v0 = w0;
+        v1 = w1;
+        v2 = w0.cross(&w1);
+    }
+    let vecs = Matrix3::from_columns(&[v0, v1, v2]);
+    let refined = Vector3::new(
+        v0.dot(&(m * v0)) * max0,
+        v1.dot(&(m * v1)) * max0,
+        v2.dot(&(m * v2)) * max0,
+    );
+    (refined, vecs)
+}
+
+/// Unit eigenvector of the (simple) eigenvalue `e` of the symmetric `m`: the longest cross
+/// product of two rows of m − eI.
+fn eigenvector0(m: &Matrix3<f64>, e: f64) -> Vector3<f64> {
+    let r0 = Vector3::new(m[(0, 0)] - e, m[(0, 1)], m[(0, 2)]);
+    let r1 = Vector3::new(m[(0, 1)], m[(1, 1)] - e, m[(1, 2)]);
+    let r2 = Vector3::new(m[(0, 2)], m[(1, 2)], m[(2, 2)] - e);
+    let c01 = r0.cross(&r1);
+    let c02 = r0.cross(&r2);
+    let c12 = r1.cross(&r2);
+    let d01 = c01.norm_squared();
+    let d02 = c02.norm_squared();
+    let d12 = c12.norm_squared();
+    let (c, d) = if d01 >= d02 && d01 >= d12 {
+        (c01, d01)
+    } else if d02 >= d12 {
+        (c02, d02)
+    } else {
+        (c12, d12)
+    };
+    if d > 0.0 {
+        c / d.sqrt()
+    } else {
+        Vector3::x()
+    }
+}
+
+/// Unit vector orthogonal to the unit vector `w`, plus a third completing a right-handed basis.
+#[inline]
+pub fn orthogonal_complement(w: &Vector3<f64>) -> (Vector3<f64>, Vector3<f64>) {
+    let u = if w.x.abs() > w.y.abs() {
+        let inv = 1.0 / (w.x * w.x + w.z * w.z).sqrt();
+        Vector3::new(-w.z * inv, 0.0, w.x * inv)
+    } else {
+        let inv = 1.0 / (w.y * w.y + w.z * w.z).sqrt();
+        Vector3::new(0.0, w.z * inv, -w.y * inv)
+    };
+    let v = w.cross(&u);
+    (u, v)
+}
+
+/// Unit eigenvector of eigenvalue `e1` orthogonal to the known eigenvector `v0`.
+fn eigenvector1(m: &Matrix3<f64>, v0: &Vector3<f64>, e1: f64) -> Vector3<f64> {
+    let (u, v) = orthogonal_complement(v0);
+    let mu = m * u;
+    let mv = m * v;
+    let mut m00 = u.dot(&mu) - e1;
+    let mut m01 = u.dot(&mv);
+    let mut m11 = v.dot(&mv) - e1;
+    let (a00, a01, a11) = (m00.abs(), m01.abs(), m11.abs());
+    if a00 >= a11 {
+        if a00.max(a01) > 0.0 {
+            if a00 >= a01 {
+                m01 /= m00;
+                m00 = 1.0 / (1.0 + m01 * m01).sqrt();
+                m01 *= m00;
+            } else {
+                m00 /= m01;
+                m01 = 1.0 / (1.0 + m00 * m00).sqrt();
+                m00 *= m01;
+            }
+            m01 * u - m00 * v
+        } else {
+            u
+        }
+    } else if a11.max(a01) > 0.0 {
+        if a11 >= a01 {
+            m01 /= m11;
+            m11 = 1.0 / (1.0 + m01 * m01).sqrt();
+            m01 *= m11;
+        } else {
+            m11 /= m01;
+            m01 = 1.0 / (1.0 + m11 * m11).sqrt();
+            m11 *= m01;
+        }
+        m11 * u - m01 * v
+    } else {
+        u
+    }
+}
+
+/// Eigen-decomposition of a symmetric 2×2 matrix: eigenvalues ascending and orthonormal
+/// eigenvectors as columns (closed form; the identity basis for a multiple of the identity).
+pub fn sym_eigen2(a: &Matrix2<f64>) -> (Vector2<f64>, Matrix2<f64>) {
+    let a00 = a[(0, 0)];
+    let a11 = a[(1, 1)];
+    let a01 = 0.5 * (a[(0, 1)] + a[(1, 0)]);
+    let mean = 0.5 * (a00 + a11);
+    let half = 0.5 * (a00 - a11);
+    let r = half.hypot(a01);
+    if r == 0.0 {
+        return (Vector2::new(mean, mean), Matrix2::identity());
+    }
+    // Angle of the larger eigenvalue's eigenvector.
+    let theta = 0.5 * a01.atan2(half);
+    let (s, c) = theta.sin_cos();
+    let vmax = Vector2::new(c, s);
+    let vmin = Vector2::new(-s, c);
+    (
+        Vector2::new(mean - r, mean + r),
+        Matrix2::from_columns(&[vmin, vmax]),
+    )
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn check_decomposition(a: &Matrix3<f64>, tol: f64) {
+        let (w, v) = sym_eigen3(a);
+        let scale = a.norm().max(1e-300);
+        // Orthonormal.
+        let vtv = v.transpose() * v;
+        assert!((vtv - Matrix3::identity()).norm() < 1e-13, "{vtv}");
+        // Reconstruction.
+        let r = spectral(&w, &v);
+        assert!((r - a).norm() / scale < tol, "A {a}\nR {r}");
+        assert!(w[0] <= w[1] + 1e-15 * scale && w[1] <= w[2] + 1e-15 * scale);
+    }
+
+    #[test]
+    fn eigen_general_and_repeated() {
+        let a = Matrix3::new(4.0, 1.0, -2.0, 1.0, 2.0, 0.5, -2.0, 0.5, 3.0);
+        check_decomposition(&a, 1e-14);
+        // Compare eigenvalues with nalgebra's iterative solver.
+        let mut ref_w: Vec<f64> = a.symmetric_eigen().eigenvalues.iter().copied().collect();
+        ref_w.sort_by(|x, y| x.partial_cmp(y).unwrap());
+        let (w, _) = sym_eigen3(&a);
+        for k in 0..3 {
+            assert!((w[k] - ref_w[k]).abs() < 1e-13, "{w} {ref_w:?}");
+        }
+        // Identity and multiples.
+        check_decomposition(&Matrix3::identity(), 1e-15);
+        check_decomposition(&(2.5 * Matrix3::identity()), 1e-15);
+        // Two equal eigenvalues in a rotated frame.
+        let rot = nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+        for d in [
+            Vector3::new(1.0, 1.0, 2.0),
+            Vector3::new(1.0, 2.0, 2.0),
+            Vector3::new(1.0, 1.0 + 1e-9, 1.0 + 2e-9),
+            Vector3::new(0.9, 1.0, 1.0 + 1e-12),
+        ] {
+            let a = rot * Matrix3::from_diagonal(&d) * rot.transpose();
+            check_decomposition(&a, 1e-14);
+            let (w, _) = sym_eigen3(&a);
+            for k in 0..3 {
+                assert!((w[k] - d[k]).abs() < 1e-14, "{w} vs {d}");
+            }
+        }
+        // Zero matrix.
+        let (w, v) = sym_eigen3(&Matrix3::zeros());
+        assert_eq!(w, Vector3::zeros());
+        assert_eq!(v, Matrix3::identity());
+    }
+
+    #[test]
+    fn eigen2_closed_form() {
+        let a = Matrix2::new(3.0, 1.0, 1.0, 3.0);
+        let (w, v) = sym_eigen2(&a);
+        assert!((w[0] - 2.0).abs() < 1e-14 && (w[1] - 4.0).abs() < 1e-14);
+        let r = v * Matrix2::from_diagonal(&w) * v.transpose();
+        assert!((r - a).norm() < 1e-14);
+        let (w, v) = sym_eigen2(&Matrix2::identity());
+        assert_eq!(w, Vector2::new(1.0, 1.0));
+        assert_eq!(v, Matrix2::identity());
+    }
+
+    #[test]
+    fn sym6_roundtrip_and_dev() {
+        let m = Matrix3::new(1.0, 2.0, 3.0, 2.0, 5.0, 6.0, 3.0, 6.0, 9.0);
+        assert_eq!(from_sym6(&to_sym6(&m)), m);
+        let d = dev(&m);
+        assert!(d.trace().abs() < 1e-15);
+        assert_eq!(d[(0, 1)], 2.0);
+        assert!((d[(0, 0)] - (1.0 - 5.0)).abs() < 1e-15);
+    }
+}

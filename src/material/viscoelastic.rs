@@ -1,0 +1,118 @@
+//! Prony-series viscoelasticity wrapping an elastic base (hyperviscoelasticity).
+//!
+//! The base supplies its instantaneous 2nd Piola–Kirchhoff stress split into a part that
+//! relaxes, S0 (the isochoric/deviatoric part), and a part that does not, S_e (volumetric;
+//! k_i = 0). With the history h_i of [`super::prony`], kept in the reference configuration,
+//!
+//! S(n+1) = S_e + g_∞ S0(n+1) + Σ_i h_i(n+1),
+//! h_i(n+1) = e^(−Δt/τ_i) h_i(n) + g_i (1 − e^(−Δt/τ_i))/(Δt/τ_i) (S0(n+1) − S0(n)),
+//!
+//! and the Cauchy stress σ = F S Fᵀ / J (Pa). This is the reference-configuration
+//! formulation of Simo (1987) / Holzapfel (2000, §6.10) with the Abaqus time-domain Prony
+//! series; Abaqus transports the history with the distortional F̄ (mixed form F̄⁻¹τF̄); the
+//! two agree for a fixed deformation (relaxation) and at small strain. For a step strain held
+//! constant the deviatoric Cauchy stress relaxes exactly as g_R(t) σ0_dev; the history
+//! is rotation neutral (R·F leaves S and h unchanged).
+
+use nalgebra::Matrix3;
+
+use super::prony::{PronySeries, StepFactors};
+use super::tensor::{from_sym6, to_sym6};
+use super::{Moduli, PointState, SolidMaterial};
+
+/// The instantaneous 2nd Piola–Kirchhoff stress of an elastic base, split for relaxation.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pk2Split {
+    /// Part relaxed by the Prony series, S0 (Pa): the isochoric (deviatoric) stress.
+    pub relaxed: Matrix3<f64>,
+    /// Part that does not relax, S_e (Pa): the volumetric stress.
+    pub elastic: Matrix3<f64>,
+}
+
+/// An elastic (hyperelastic) base model: strain energy and its 2nd Piola–Kirchhoff stress.
+pub trait ElasticBase {
+    /// S = 2 ∂U/∂C split into relaxed and elastic parts, at F; `axis` is the local material
+    /// axis 3 (reference configuration, unit vector; isotropic models ignore it).
+    fn pk2_split(&self, f: &Matrix3<f64>, axis: &[f64; 3]) -> Pk2Split;
+    /// Strain energy per unit reference volume U(F) (J/m³).
+    fn energy(&self, f: &Matrix3<f64>, axis: &[f64; 3]) -> f64;
+    /// Reference density (kg/m³).
+    fn density(&self) -> f64;
+    /// Initial small-strain moduli.
+    fn initial_moduli(&self) -> Moduli;
+    /// Dilatational wave speed (m/s); default sqrt((K + 4G/3)/ρ).
+    fn wave_speed(&self) -> f64 {
+        (self.initial_moduli().p_wave() / self.density()).sqrt()
+    }
+}
+
+/// An elastic base with an optional Prony series (empty series: purely elastic).
+#[derive(Debug, Clone)]
+pub struct Viscoelastic<B> {
+    base: B,
+    prony: PronySeries,
+}
+
+impl<B: ElasticBase> Viscoelastic<B> {
+    /// Wraps `base` with a validated Prony series (see [`PronySeries::validate`]).
+    pub fn new(base: B, prony: PronySeries) -> Self {
+        Self { base, prony }
+    }
+    /// The elastic base.
+    pub fn base(&self) -> &B {
+        &self.base
+    }
+    /// The Prony series (empty if elastic).
+    pub fn prony(&self) -> &PronySeries {
+        &self.prony
+    }
+}
+
+impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
+    fn step_factors(&self, dt: f64) -> StepFactors {
+        self.prony.step_factors(dt)
+    }
+
+    #[inline]
+    fn cauchy_stress(
+        &self,
+        f: &Matrix3<f64>,
+        _l: &Matrix3<f64>,
+        step: &StepFactors,
+        state: &mut PointState,
+    ) -> Matrix3<f64> {
+        let split = self.base.pk2_split(f, &state.axis);
+        let n = step.n.min(self.prony.len());
+        let s_total = if n == 0 {
+            split.elastic + split.relaxed
+        } else {
+            let s0 = to_sym6(&split.relaxed);
+            let mut s = [0.0; 6];
+            for (k, sk) in s.iter_mut().enumerate() {
+                *sk = step.g_inf * s0[k];
+            }
+            for i in 0..n {
+                let (a, b) = (step.decay[i], step.gain[i]);
+                let h = &mut state.history[i];
+                for k in 0..6 {
+                    h[k] = a * h[k] + b * (s0[k] - state.s0_prev[k]);
+                    s[k] += h[k];
+                }
+            }
+            state.s0_prev = s0;
+            split.elastic + from_sym6(&s)
+        };
+        let j = f.determinant();
+        (f * s_total * f.transpose()) / j
+    }
+
+    fn density(&self) -> f64 {
+        self.base.density()
+    }
+    fn initial_moduli(&self) -> Moduli {
+        self.base.initial_moduli()
+    }
+    fn wave_speed(&self) -> f64 {
+        self.base.wave_speed()
+    }
+}
