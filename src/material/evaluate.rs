@@ -121,7 +121,7 @@ pub fn parse_range(s: &str) -> Result<(f64, f64), MaterialError> {
 pub fn parse_rate(s: &str) -> Result<f64, MaterialError> {
     let t = s.trim();
     let t = t
-        .strip_suffix("1/s")
+        .strip_suffix(" 1/s")
         .or_else(|| t.strip_suffix("/s"))
         .unwrap_or(t);
     let v: f64 = t
@@ -292,7 +292,7 @@ fn uniaxial_branch(
     rate: Option<f64>,
 ) -> Result<Curve, MaterialError> {
     let m = s.initial_moduli();
-    let tol = 1e-8 * m.shear.max(1e-3 * m.bulk);
+    let tol = 1e-9 * m.shear + 1e-15 * m.bulk;
     let mut state = PointState::default();
     let mut u = [0.0f64; 2];
     let mut f_prev = Matrix3::identity();

@@ -157,7 +157,7 @@ fn block(cm: &Matrix2<f64>, l3: f64) -> Matrix3<f64> {
 impl MembraneMaterial for HgoMembrane {
     fn membrane_stress(&self, f: &Matrix2<f64>) -> Result<MembraneStress, MaterialError> {
         let jm = f.determinant();
-        if !(jm > 0.0) {
+        if jm.is_nan() || jm <= 0.0 {
             return Err(MaterialError::NoConvergence {
                 what: "HGO membrane: in-plane deformation is degenerate or inverted".into(),
                 iterations: 0,

@@ -4,7 +4,8 @@
 //! (J − 1)²/D1). The in-plane deformation F (2×2) gives the in-plane principal stretches
 //! λ1, λ2 (eigenvalues of FᵀF) and directions n_a = F N_a/λ_a; the thickness stretch λ3 solves
 //! the plane-stress condition τ3(λ3) = τ̄3 + J p = 0 (bracketed Newton on ln λ3 with the
-//! analytic derivative). The in-plane Cauchy stress is σ = Σ_{a=1,2} (τ̄_a + J p)/J n_a⊗n_a.
+//! analytic derivative). The in-plane Cauchy stress is σ = Σ_{a=1,2} (τ_a − τ_3)/J n_a⊗n_a
+//! (= τ_a/J at τ_3 = 0), τ_a = τ̄_a + J p.
 
 use nalgebra::{Matrix2, Vector2};
 
@@ -173,7 +174,8 @@ impl MembraneMaterial for OgdenMembrane {
     fn membrane_stress(&self, f: &Matrix2<f64>) -> Result<MembraneStress, MaterialError> {
         let c = f.transpose() * f;
         let (w, n) = sym_eigen2(&c);
-        if !(w[0] > 0.0) || !(f.determinant() > 0.0) {
+        let det = f.determinant();
+        if w[0].is_nan() || w[0] <= 0.0 || det.is_nan() || det <= 0.0 {
             return Err(MaterialError::NoConvergence {
                 what: "Ogden membrane: in-plane deformation is degenerate or inverted".into(),
                 iterations: 0,
@@ -184,10 +186,12 @@ impl MembraneMaterial for OgdenMembrane {
         let ln2 = 0.5 * w[1].ln();
         let x = self.solve_thickness(ln1, ln2)?;
         let (tau, j) = self.principal_kirchhoff([ln1, ln2, x]);
+        // σ_a = (τ_a − τ_3)/J: identical to τ_a/J at the converged λ3, and free of the
+        // residual of τ_3 (which the pressure amplifies by K/μ when nearly incompressible).
         let mut s = Matrix2::zeros();
         for (a, &ta) in tau.iter().take(2).enumerate() {
             let na: Vector2<f64> = f * n.column(a) / w[a].sqrt();
-            s += (ta / j) * na * na.transpose();
+            s += ((ta - tau[2]) / j) * na * na.transpose();
         }
         Ok(MembraneStress {
             stress: s,

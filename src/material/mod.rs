@@ -173,6 +173,9 @@ pub fn plane_stress_modulus(m: Moduli) -> f64 {
 }
 
 /// Any built solid model (serde-free; build it from a [`MaterialSpec`]).
+// One value per material (not per point), so the size difference of the variants is
+// immaterial; keeping them unboxed keeps the hot path free of indirection.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Solid {
     /// Ogden-N (+ optional Prony).
@@ -268,6 +271,7 @@ impl MembraneMaterial for Membrane {
 }
 
 /// A built material of the library: a 3-D solid or a membrane.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone)]
 pub enum Material {
     /// 3-D continuum model.

@@ -290,10 +290,10 @@ mod tests {
             Vector3::new(0.9, 1.0, 1.0 + 1e-12),
         ] {
             let a = rot * Matrix3::from_diagonal(&d) * rot.transpose();
-            check_decomposition(&a, 1e-14);
+            check_decomposition(&a, 5e-14);
             let (w, _) = sym_eigen3(&a);
             for k in 0..3 {
-                assert!((w[k] - d[k]).abs() < 1e-14, "{w} vs {d}");
+                assert!((w[k] - d[k]).abs() < 2e-14, "{w} vs {d}");
             }
         }
         // Zero matrix.

@@ -99,7 +99,7 @@ impl TransverselyIsotropic {
         // Positive definiteness of the normal block (the shear block is diagonal, > 0).
         // Leading minors: 1/E1 > 0, (1 − ν12²)/E1² > 0, det > 0.
         let det = s.fixed_view::<3, 3>(0, 0).determinant();
-        if !(det > 0.0) || nalgebra::Cholesky::new(s).is_none() {
+        if det.is_nan() || det <= 0.0 || nalgebra::Cholesky::new(s).is_none() {
             return Err(invalid(
                 key,
                 "nu13",
