@@ -47,6 +47,7 @@ impl ElasticBase for LinearElastic {
         Pk2Split {
             relaxed: 2.0 * self.shear * dev(&e),
             elastic: self.bulk * e.trace() * Matrix3::identity(),
+            pressure: 0.0,
         }
     }
     fn energy(&self, f: &Matrix3<f64>, _axis: &[f64; 3]) -> f64 {

@@ -41,10 +41,10 @@ impl ElasticBase for NeoHookean {
         let cinv = finv * finv.transpose();
         let j23 = j.powf(-2.0 / 3.0);
         let i1 = c.trace();
-        let jp = j * 2.0 / self.d1 * (j - 1.0);
         Pk2Split {
             relaxed: 2.0 * self.c10 * j23 * (Matrix3::identity() - (i1 / 3.0) * cinv),
-            elastic: jp * cinv,
+            elastic: Matrix3::zeros(),
+            pressure: 2.0 / self.d1 * (j - 1.0),
         }
     }
 

@@ -7,12 +7,13 @@
 //! Stress: principal isochoric Kirchhoff stresses
 //! τ̄_a = Σ_i (2μ_i/α_i) (λ̄_a^α_i − ⅓ Σ_b λ̄_b^α_i), pressure p = (2/D1)(J − 1), and
 //! S = Σ_a (τ̄_a/λ_a²) N_a⊗N_a + J p C⁻¹ (N_a the eigenvectors of C), σ = F S Fᵀ/J =
-//! Σ_a τ̄_a/J n_a⊗n_a + p I. Powers are formed as exp(α ln λ̄) for accuracy at |α| ≈ 20.
+//! Σ_a τ̄_a/J n_a⊗n_a + p I. The isochoric part is synthesised with [`Spectral3`]
+//! (Sylvester's formula for distinct stretches, eigenvectors for (nearly) equal ones). Powers are formed as exp(α ln λ̄) for accuracy at |α| ≈ 20.
 
 use nalgebra::{Matrix3, Vector3};
 
 use super::error::{invalid, positive, MaterialError};
-use super::tensor::{spectral, sym_eigen3};
+use super::tensor::{sym_eigen3, Spectral3};
 use super::viscoelastic::{ElasticBase, Pk2Split};
 use super::Moduli;
 
@@ -131,23 +132,19 @@ impl ElasticBase for Ogden {
     #[inline]
     fn pk2_split(&self, f: &Matrix3<f64>, _axis: &[f64; 3]) -> Pk2Split {
         let c = f.transpose() * f;
-        let (w, n) = sym_eigen3(&c);
+        let sp = Spectral3::new(&c);
+        let w = sp.eigenvalues();
         let j = f.determinant();
-        let ln_j3 = j.ln() * (1.0 / 3.0);
-        let ln_bar = [
-            0.5 * w[0].ln() - ln_j3,
-            0.5 * w[1].ln() - ln_j3,
-            0.5 * w[2].ln() - ln_j3,
-        ];
+        // ln λ_a = ½ ln x_a and ln J = Σ ln λ_a (consistent with the eigenvalues, so the
+        // ln λ̄_a sum to zero); the pressure uses det F.
+        let ll = [0.5 * w[0].ln(), 0.5 * w[1].ln(), 0.5 * w[2].ln()];
+        let ln_j3 = (ll[0] + ll[1] + ll[2]) * (1.0 / 3.0);
+        let ln_bar = [ll[0] - ln_j3, ll[1] - ln_j3, ll[2] - ln_j3];
         let tau = self.principal_kirchhoff_iso(&ln_bar);
-        let inv = Vector3::new(1.0 / w[0], 1.0 / w[1], 1.0 / w[2]);
-        let jp = self.kirchhoff_pressure(j);
         Pk2Split {
-            relaxed: spectral(
-                &Vector3::new(tau[0] * inv[0], tau[1] * inv[1], tau[2] * inv[2]),
-                &n,
-            ),
-            elastic: spectral(&(jp * inv), &n),
+            relaxed: sp.synthesize(&Vector3::new(tau[0] / w[0], tau[1] / w[1], tau[2] / w[2])),
+            elastic: Matrix3::zeros(),
+            pressure: 2.0 / self.d1 * (j - 1.0),
         }
     }
 

@@ -148,6 +148,120 @@ pub fn sym_eigen3(a: &Matrix3<f64>) -> (Vector3<f64>, Matrix3<f64>) {
     (refined, vecs)
 }
 
+/// Relative eigenvalue separation (smallest gap over the spread) below which
+/// [`Spectral3`] falls back from Sylvester's formula to explicit eigenvectors. The rounding
+/// error of the Sylvester form is ≈ ε·spread/gap, i.e. ≤ 1e-12 relative above this bound.
+pub const SYLVESTER_MIN_SEPARATION: f64 = 1e-3;
+
+/// Spectral decomposition of a symmetric 3×3 matrix A = Σ_a x_a P_a, used to synthesise
+/// isotropic tensor functions Σ_a w_a P_a.
+///
+/// For well-separated eigenvalues the projections come from Sylvester's formula on the
+/// shifted matrix B = A − q I (q = tr A/3, y_a = x_a − q):
+/// P_a = (B − y_b I)(B − y_c I)/((y_a − y_b)(y_a − y_c)), so Σ w_a P_a = k0 I + k1 B + k2 B²,
+/// which needs no eigenvectors (cheap). When two eigenvalues are closer than
+/// [`SYLVESTER_MIN_SEPARATION`] times the spread (including repeated ones), or when A is
+/// within 1e-7 (relative) of a multiple of the identity, the orthonormal eigenvectors of
+/// [`sym_eigen3`] are used instead.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Spectral3 {
+    /// Well-separated eigenvalues.
+    Separated {
+        /// Eigenvalues x_a, ascending.
+        eig: Vector3<f64>,
+        /// Shifted eigenvalues y_a = x_a − q.
+        y: Vector3<f64>,
+        /// B = A − q I.
+        b: Matrix3<f64>,
+        /// B².
+        b2: Matrix3<f64>,
+    },
+    /// Close or repeated eigenvalues: explicit orthonormal eigenvectors (columns).
+    Vectors {
+        /// Eigenvalues x_a, ascending.
+        eig: Vector3<f64>,
+        /// Eigenvectors.
+        vecs: Matrix3<f64>,
+    },
+}
+
+impl Spectral3 {
+    /// Decomposes the symmetric `a` (only the upper triangle's symmetric part is used).
+    #[inline]
+    pub fn new(a: &Matrix3<f64>) -> Self {
+        let a01 = 0.5 * (a[(0, 1)] + a[(1, 0)]);
+        let a02 = 0.5 * (a[(0, 2)] + a[(2, 0)]);
+        let a12 = 0.5 * (a[(1, 2)] + a[(2, 1)]);
+        let q = (a[(0, 0)] + a[(1, 1)] + a[(2, 2)]) / 3.0;
+        let b00 = a[(0, 0)] - q;
+        let b11 = a[(1, 1)] - q;
+        let b22 = a[(2, 2)] - q;
+        let off = a01 * a01 + a02 * a02 + a12 * a12;
+        let p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0;
+        let p = p2.sqrt();
+        // The shift loses ≈ ε|q| absolutely: use Sylvester only when the deviation from a
+        // multiple of the identity is well resolved (p > 1e-7 |q|), else the eigenvectors.
+        if p2.is_finite() && p > 1e-7 * q.abs() {
+            let c00 = b11 * b22 - a12 * a12;
+            let c01 = a01 * b22 - a12 * a02;
+            let c02 = a01 * a12 - b11 * a02;
+            let det = (b00 * c00 - a01 * c01 + a02 * c02) / (p * p2);
+            let half_det = (0.5 * det).clamp(-1.0, 1.0);
+            let angle = half_det.acos() / 3.0;
+            // cos(φ + 2π/3) = −cos φ/2 − (√3/2) sin φ.
+            let (sn, cs) = angle.sin_cos();
+            let beta2 = 2.0 * cs;
+            let beta0 = -cs - 1.732_050_807_568_877_2 * sn;
+            let beta1 = -(beta0 + beta2);
+            // Gaps in units of p: β1 − β0 and β2 − β1; the spread is β2 − β0 ≤ 2√3.
+            let gap = (beta1 - beta0).min(beta2 - beta1);
+            if gap > SYLVESTER_MIN_SEPARATION * (beta2 - beta0) {
+                let y = Vector3::new(p * beta0, p * beta1, p * beta2);
+                let b = Matrix3::new(b00, a01, a02, a01, b11, a12, a02, a12, b22);
+                let b2 = b * b;
+                return Spectral3::Separated {
+                    eig: y.add_scalar(q),
+                    y,
+                    b,
+                    b2,
+                };
+            }
+        }
+        let (eig, vecs) = sym_eigen3(a);
+        Spectral3::Vectors { eig, vecs }
+    }
+
+    /// Eigenvalues, ascending.
+    #[inline]
+    pub fn eigenvalues(&self) -> Vector3<f64> {
+        match self {
+            Spectral3::Separated { eig, .. } | Spectral3::Vectors { eig, .. } => *eig,
+        }
+    }
+
+    /// Σ_a w_a P_a for weights `w` in the order of [`Self::eigenvalues`].
+    #[inline]
+    pub fn synthesize(&self, w: &Vector3<f64>) -> Matrix3<f64> {
+        match self {
+            Spectral3::Separated { y, b, b2, .. } => {
+                let (y0, y1, y2) = (y[0], y[1], y[2]);
+                let d0 = w[0] / ((y0 - y1) * (y0 - y2));
+                let d1 = w[1] / ((y1 - y0) * (y1 - y2));
+                let d2 = w[2] / ((y2 - y0) * (y2 - y1));
+                let k2 = d0 + d1 + d2;
+                let k1 = -(d0 * (y1 + y2) + d1 * (y0 + y2) + d2 * (y0 + y1));
+                let k0 = d0 * y1 * y2 + d1 * y0 * y2 + d2 * y0 * y1;
+                let mut m = k1 * b + k2 * b2;
+                m[(0, 0)] += k0;
+                m[(1, 1)] += k0;
+                m[(2, 2)] += k0;
+                m
+            }
+            Spectral3::Vectors { vecs, .. } => spectral(w, vecs),
+        }
+    }
+}
+
 /// Unit eigenvector of the (simple) eigenvalue `e` of the symmetric `m`: the longest cross
 /// product of two rows of m − eI.
 fn eigenvector0(m: &Matrix3<f64>, e: f64) -> Vector3<f64> {
@@ -300,6 +414,51 @@ mod tests {
         let (w, v) = sym_eigen3(&Matrix3::zeros());
         assert_eq!(w, Vector3::zeros());
         assert_eq!(v, Matrix3::identity());
+    }
+
+    #[test]
+    fn sylvester_synthesis_matches_eigenvectors() {
+        let rot = nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+        let w = Vector3::new(0.7, -1.3, 2.9);
+        for d in [
+            Vector3::new(0.8, 1.0, 1.3),
+            Vector3::new(0.99, 1.0, 1.01),
+            Vector3::new(1.0, 1.0 + 2e-3, 1.0 + 1.0),
+            Vector3::new(1.0, 1.0 + 1e-9, 1.2),
+            Vector3::new(1.0, 1.0, 1.0),
+            Vector3::new(2.0, 2.0, 0.5),
+        ] {
+            let a = rot * Matrix3::from_diagonal(&d) * rot.transpose();
+            let sp = Spectral3::new(&a);
+            let (e, v) = sym_eigen3(&a);
+            assert!((sp.eigenvalues() - e).norm() < 1e-13, "{d}");
+            // With repeated eigenvalues only functions with equal weights there are
+            // well-defined; use w_a = g(x_a) for a smooth g.
+            let g = Vector3::from_iterator(e.iter().map(|x| (1.7 * x).sin()));
+            let reference = spectral(&g, &v);
+            let got = sp.synthesize(&g);
+            assert!(
+                (got - reference).norm() < 1e-12 * reference.norm(),
+                "{d}: {got} vs {reference}"
+            );
+            // Arbitrary (non-smooth) weights: the projections themselves; their error grows
+            // like ε (spread/gap)² from the eigenvalues' conditioning (≈ 2.5e-11 at the
+            // fallback bound), which smooth isotropic functions do not feel.
+            if let Spectral3::Separated { .. } = sp {
+                let reference = spectral(&w, &v);
+                let err = (sp.synthesize(&w) - reference).norm() / reference.norm();
+                assert!(err < 1e-10, "{d}: {err:e}");
+            }
+        }
+        // Which path is taken.
+        let a = Matrix3::from_diagonal(&Vector3::new(1.0, 1.1, 1.3));
+        assert!(matches!(Spectral3::new(&a), Spectral3::Separated { .. }));
+        let a = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0 + 1e-6, 1.3));
+        assert!(matches!(Spectral3::new(&a), Spectral3::Vectors { .. }));
+        assert!(matches!(
+            Spectral3::new(&Matrix3::identity()),
+            Spectral3::Vectors { .. }
+        ));
     }
 
     #[test]

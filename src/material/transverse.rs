@@ -194,6 +194,7 @@ impl ElasticBase for TransverselyIsotropic {
         Pk2Split {
             relaxed: dev(&s),
             elastic: (s.trace() / 3.0) * Matrix3::identity(),
+            pressure: 0.0,
         }
     }
     fn energy(&self, f: &Matrix3<f64>, axis: &[f64; 3]) -> f64 {

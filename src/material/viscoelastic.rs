@@ -7,7 +7,8 @@
 //! S(n+1) = S_e + g_∞ S0(n+1) + Σ_i h_i(n+1),
 //! h_i(n+1) = e^(−Δt/τ_i) h_i(n) + g_i (1 − e^(−Δt/τ_i))/(Δt/τ_i) (S0(n+1) − S0(n)),
 //!
-//! and the Cauchy stress σ = F S Fᵀ / J (Pa). This is the reference-configuration
+//! and the Cauchy stress σ = F S Fᵀ / J + p I (Pa), where the hyperelastic volumetric part
+//! J p C⁻¹ of S_e is added directly as its push-forward p I. This is the reference-configuration
 //! formulation of Simo (1987) / Holzapfel (2000, §6.10) with the Abaqus time-domain Prony
 //! series; Abaqus transports the history with the distortional F̄ (mixed form F̄⁻¹τF̄); the
 //! two agree for a fixed deformation (relaxation) and at small strain. For a step strain held
@@ -25,8 +26,11 @@ use super::{Moduli, PointState, SolidMaterial};
 pub struct Pk2Split {
     /// Part relaxed by the Prony series, S0 (Pa): the isochoric (deviatoric) stress.
     pub relaxed: Matrix3<f64>,
-    /// Part that does not relax, S_e (Pa): the volumetric stress.
+    /// Part that does not relax, S_e (Pa), pushed forward as F S_e Fᵀ/J.
     pub elastic: Matrix3<f64>,
+    /// Isotropic Cauchy stress added after the push-forward (Pa): the hyperelastic
+    /// pressure p = dU_vol/dJ, whose PK2 form J p C⁻¹ pushes forward to exactly p I.
+    pub pressure: f64,
 }
 
 /// An elastic (hyperelastic) base model: strain energy and its 2nd Piola–Kirchhoff stress.
@@ -103,7 +107,11 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
             split.elastic + from_sym6(&s)
         };
         let j = f.determinant();
-        (f * s_total * f.transpose()) / j
+        let mut sig = (f * s_total * f.transpose()) / j;
+        sig[(0, 0)] += split.pressure;
+        sig[(1, 1)] += split.pressure;
+        sig[(2, 2)] += split.pressure;
+        sig
     }
 
     fn density(&self) -> f64 {
