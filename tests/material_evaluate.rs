@@ -168,6 +168,7 @@ fn rate_dependent_and_other_tests() {
     .is_err());
     assert!(run_cli(&args("csf", TestKind::Relaxation, None, None, dir.path())).is_err());
     assert!(run_cli(&args("nope", TestKind::Shear, None, None, dir.path())).is_err());
+    assert!(run_cli(&args("air", TestKind::Uniaxial, None, None, dir.path())).is_err());
     assert!(run_cli(&args(
         "csf",
         TestKind::Uniaxial,

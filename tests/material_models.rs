@@ -370,6 +370,67 @@ fn hgo_stress_derivative_and_tension_only_fibres() {
     let without = matrix.membrane_stress(&fc).unwrap();
     assert!((with.stress - without.stress).norm() < 1e-9 * without.stress.norm());
     assert!(with.stress[(0, 0)] < 0.0);
+    // Plane stress: the 3-D stress at C = diag(C_m, λ3²) has S33 = 0 and the same in-plane
+    // Cauchy stress; the analytic dτ33/d ln λ3 matches a central difference.
+    for (mm, f2) in [
+        (&m, Matrix2::new(1.1, 0.05, 0.0, 1.02)),
+        (&m, Matrix2::new(0.95, 0.02, 0.01, 1.03)),
+        (&matrix, Matrix2::new(1.1, 0.05, 0.0, 1.02)),
+    ] {
+        let r = mm.membrane_stress(&f2).unwrap();
+        let l3 = r.thickness_stretch;
+        let f3 = Matrix3::new(
+            f2[(0, 0)],
+            f2[(0, 1)],
+            0.0,
+            f2[(1, 0)],
+            f2[(1, 1)],
+            0.0,
+            0.0,
+            0.0,
+            l3,
+        );
+        let s3 = mm.pk2(&(f3.transpose() * f3));
+        let sig = f3 * s3 * f3.transpose() / f3.determinant();
+        assert!(sig[(2, 2)].abs() < 1e-8 * sig.norm(), "{sig}");
+        for i in 0..2 {
+            for j in 0..2 {
+                assert!((sig[(i, j)] - r.stress[(i, j)]).abs() < 1e-9 * sig.norm());
+            }
+        }
+        let cm = f2.transpose() * f2;
+        let i4 = [0, 1].map(|k| {
+            let a = mm.fibres()[k].fixed_rows::<2>(0).into_owned();
+            a.dot(&(cm * a))
+        });
+        let x = 0.03;
+        let h = 1e-6;
+        let (_, d) = mm.tau33(x, f2.determinant(), cm.trace(), &i4);
+        let fd = (mm.tau33(x + h, f2.determinant(), cm.trace(), &i4).0
+            - mm.tau33(x - h, f2.determinant(), cm.trace(), &i4).0)
+            / (2.0 * h);
+        assert!((d - fd).abs() < 1e-6 * d.abs(), "{d} vs {fd}");
+        // τ33 agrees with λ3² S33 of the 3-D model.
+        let l3 = f64::exp(x);
+        let f3 = Matrix3::new(
+            f2[(0, 0)],
+            f2[(0, 1)],
+            0.0,
+            f2[(1, 0)],
+            f2[(1, 1)],
+            0.0,
+            0.0,
+            0.0,
+            l3,
+        );
+        let s33 = mm.pk2(&(f3.transpose() * f3))[(2, 2)];
+        let t = mm.tau33(x, f2.determinant(), cm.trace(), &i4).0;
+        assert!(
+            (t - l3 * l3 * s33).abs() < 1e-9 * t.abs().max(1.0),
+            "{t} vs {}",
+            l3 * l3 * s33
+        );
+    }
     // Table entry (κ = 0.3333): zero at rest, plane stress holds, stiffer in tension.
     let lib = lib();
     let Material::Membrane(t) = lib.get("bridging_vein").unwrap() else {

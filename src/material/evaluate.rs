@@ -10,6 +10,9 @@
 //! - `relaxation`: a simple-shear step γ0 = `amplitude` applied instantaneously at t = 0 and
 //!   held; output σ12(t), σ12/σ12(0⁺) and the analytic g_R(t); `range` is the time window (s).
 //!
+//! Transversely isotropic materials are evaluated with their symmetry axis along +z, so the
+//! uniaxial and shear tests load the plane of isotropy.
+//!
 //! `range a:b` is the stretch (uniaxial, equibiaxial), shear γ, volume ratio J or time window.
 //! The path always starts from the undeformed state and loads monotonically to each end of the
 //! range. Without `rate` the response is the instantaneous one (every step with Δt = 0, no
@@ -194,6 +197,11 @@ pub fn evaluate(
     let points = points.max(2);
     match material {
         Material::Solid(s) => match test {
+            TestKind::Uniaxial if matches!(s, Solid::IdealGas(_)) => Err(MaterialError::Evaluate(
+                "uniaxial stress is undefined for a gas (no shear stiffness): use the \
+                 volumetric or the shear test (with --rate for the viscous stress)"
+                    .into(),
+            )),
             TestKind::Uniaxial => {
                 let (a, b) = range.unwrap_or((0.7, 1.3));
                 check_positive_range(a, "stretch")?;

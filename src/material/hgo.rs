@@ -13,7 +13,8 @@
 //! S = 2 J^(−2/3) [ψ1 (I − I1/3 C⁻¹) + Σ_α ψ4α (a_α⊗a_α − I4α/3 C⁻¹)] + J U_vol'(J) C⁻¹,
 //! ψ1 = C10 + κ Σ_α k1 ⟨Ē_α⟩ e^(k2 Ē_α²), ψ4α = (1 − 3κ) k1 ⟨Ē_α⟩ e^(k2 Ē_α²),
 //! U_vol'(J) = (J − 1/J)/D. In the membrane, C = diag(C_m, λ3²); λ3 solves S33 = 0 (bracketed
-//! Newton on ln λ3), and the in-plane Cauchy stress is F_m S_m F_mᵀ / J.
+//! Newton on ln λ3 with the analytic derivative, [`HgoMembrane::tau33`]), and the in-plane
+//! Cauchy stress is F_m S_m F_mᵀ / J.
 
 use nalgebra::{Matrix2, Matrix3, Vector3};
 
@@ -130,6 +131,42 @@ impl HgoMembrane {
         s
     }
 
+    /// Normal Kirchhoff stress τ33 = λ3² S33 (Pa) of the membrane state C = diag(C_m, λ3²)
+    /// and its derivative with respect to x = ln λ3, for J_m = det F_m, tr C_m and the
+    /// in-plane fibre invariants I4α = a_α·C_m a_α:
+    /// τ33 = 2[ψ1 (λ̄3² − Ī1/3) − Σ_α ψ4α Ī4α/3] + (J² − 1)/D, λ̄3² = J^(−2/3) λ3².
+    pub fn tau33(&self, x: f64, jm: f64, tr_m: f64, i4: &[f64; 2]) -> (f64, f64) {
+        let l3sq = (2.0 * x).exp();
+        let j = jm * x.exp();
+        let j23 = j.powf(-2.0 / 3.0);
+        let a = j23 * l3sq;
+        let i1b = j23 * (tr_m + l3sq);
+        let di1b = -2.0 / 3.0 * i1b + 2.0 * a;
+        let (mut psi1, mut dpsi1) = (self.c10, 0.0);
+        let mut fib = 0.0;
+        let mut dfib = 0.0;
+        let m = 1.0 - 3.0 * self.kappa;
+        for &i4a in i4 {
+            let i4b = j23 * i4a;
+            let di4b = -2.0 / 3.0 * i4b;
+            let e = self.kappa * (i1b - 3.0) + m * (i4b - 1.0);
+            if e > 0.0 {
+                let ex = (self.k2 * e * e).exp();
+                let w = self.k1 * e * ex;
+                let dw =
+                    self.k1 * ex * (1.0 + 2.0 * self.k2 * e * e) * (self.kappa * di1b + m * di4b);
+                psi1 += self.kappa * w;
+                dpsi1 += self.kappa * dw;
+                fib += m * w * i4b;
+                dfib += m * (dw * i4b + w * di4b);
+            }
+        }
+        let t = 2.0 * (psi1 * (a - i1b / 3.0) - fib / 3.0) + (j * j - 1.0) / self.d;
+        let dt = 2.0 * (dpsi1 * (a - i1b / 3.0) + psi1 * (4.0 / 3.0 * a - di1b / 3.0) - dfib / 3.0)
+            + 2.0 * j * j / self.d;
+        (t, dt)
+    }
+
     /// Initial moduli: G = 2 C10, K = 2/D (the fibres carry no stress at rest).
     pub fn initial_moduli(&self) -> Moduli {
         Moduli {
@@ -165,17 +202,20 @@ impl MembraneMaterial for HgoMembrane {
             });
         }
         let cm = f.transpose() * f;
-        // S33 in Kirchhoff-like scale λ3²·S33 = τ33 (Pa); numeric derivative in ln λ3.
-        let g = |x: f64| {
-            let l3 = x.exp();
-            l3 * l3 * self.pk2(&block(&cm, l3))[(2, 2)]
-        };
-        let h = 1e-7;
+        let i4: [f64; 2] = [
+            self.fibres[0]
+                .fixed_rows::<2>(0)
+                .dot(&(cm * self.fibres[0].fixed_rows::<2>(0))),
+            self.fibres[1]
+                .fixed_rows::<2>(0)
+                .dot(&(cm * self.fibres[1].fixed_rows::<2>(0))),
+        ];
+        let tr_m = cm.trace();
         let x = bracketed_newton(
             "HGO membrane thickness stretch",
             -jm.ln(),
             1e-13 * self.c10,
-            |x| (g(x), (g(x + h) - g(x - h)) / (2.0 * h)),
+            |x| self.tau33(x, jm, tr_m, &i4),
         )?;
         let l3 = x.exp();
         let s = self.pk2(&block(&cm, l3));
