@@ -3,6 +3,7 @@
 //! Run: `cargo bench --bench material`. Each model updates the stress of one material point
 //! for a cycle of 64 different deformation gradients (moderate finite strains with
 //! rotation), 200 000 updates per repeat, 9 repeats; the median is printed. Single thread.
+//! Membranes use 20 000 updates per repeat.
 
 use std::hint::black_box;
 use std::time::Instant;
@@ -36,12 +37,13 @@ fn deformations() -> Vec<Matrix3<f64>> {
         .collect()
 }
 
-fn median(mut v: Vec<f64>) -> f64 {
+/// (median, minimum) of the repeats.
+fn median(mut v: Vec<f64>) -> (f64, f64) {
     v.sort_by(|a, b| a.total_cmp(b));
-    v[v.len() / 2]
+    (v[v.len() / 2], v[0])
 }
 
-fn bench_solid<M: SolidMaterial>(m: &M, fs: &[Matrix3<f64>]) -> f64 {
+fn bench_solid<M: SolidMaterial>(m: &M, fs: &[Matrix3<f64>]) -> (f64, f64) {
     let step = m.step_factors(1e-6);
     let l = Matrix3::new(10.0, 1.0, 0.0, 0.0, -5.0, 0.0, 0.0, 2.0, -5.0);
     let mut state = PointState::default();
@@ -60,7 +62,7 @@ fn bench_solid<M: SolidMaterial>(m: &M, fs: &[Matrix3<f64>]) -> f64 {
     median(times)
 }
 
-fn bench_membrane<M: MembraneMaterial>(m: &M) -> f64 {
+fn bench_membrane<M: MembraneMaterial>(m: &M) -> (f64, f64) {
     let fs: Vec<Matrix2<f64>> = (0..64)
         .map(|k| {
             let t = k as f64 / 64.0;
@@ -84,11 +86,13 @@ fn bench_membrane<M: MembraneMaterial>(m: &M) -> f64 {
 }
 
 fn main() {
-    components();
     let lib = MaterialLibrary::builtin().expect("embedded library");
     let fs = deformations();
     println!("material bench: ns per stress update (median of {REPEATS} repeats, 1 thread)");
-    println!("{:<18} {:<34} {:>10}", "key", "model", "ns/update");
+    println!(
+        "{:<18} {:<34} {:>10} {:>10}",
+        "key", "model", "median", "min"
+    );
     for key in lib.keys() {
         let m = lib.get(key).expect("key from keys()");
         let (label, ns) = match m {
@@ -113,21 +117,22 @@ fn main() {
             },
             Material::Membrane(mm) => ("membrane (plane stress)".to_string(), bench_membrane(mm)),
         };
-        println!("{key:<18} {label:<34} {ns:>10.1}");
+        println!("{key:<18} {label:<34} {:>10.1} {:>10.1}", ns.0, ns.1);
     }
     // The same brain model through the enum (one match per update).
     if let Ok(Material::Solid(s)) = lib.get("brain_grey") {
+        let (med, min) = bench_solid(s, &fs);
         println!(
-            "{:<18} {:<34} {:>10.1}",
-            "brain_grey",
-            "(via enum Solid dispatch)",
-            bench_solid(s, &fs)
+            "{:<18} {:<34} {med:>10.1} {min:>10.1}",
+            "brain_grey", "(via enum Solid dispatch)"
         );
     }
+    components();
 }
 
-#[allow(dead_code)]
+/// Timings of the building blocks (one repeat each), for orientation.
 fn components() {
+    println!("components (ns per call):");
     use headmodel::material::tensor::sym_eigen3;
     use headmodel::material::viscoelastic::ElasticBase;
     let fs = deformations();
@@ -139,7 +144,7 @@ fn components() {
         acc += w[0] + v[(0, 1)];
     }
     println!(
-        "sym_eigen3 {:.1} ns",
+        "  sym_eigen3 (robust, eigenvectors) {:.1}",
         t0.elapsed().as_secs_f64() * 1e9 / UPDATES as f64
     );
     let t0 = Instant::now();
@@ -148,7 +153,7 @@ fn components() {
         acc += e.eigenvalues[0];
     }
     println!(
-        "nalgebra symmetric_eigen {:.1} ns",
+        "  nalgebra symmetric_eigen          {:.1}",
         t0.elapsed().as_secs_f64() * 1e9 / UPDATES as f64
     );
     let t0 = Instant::now();
@@ -157,7 +162,7 @@ fn components() {
         acc += (x * 5.67).exp() + x.ln();
     }
     println!(
-        "exp+ln {:.1} ns",
+        "  exp + ln                           {:.1}",
         t0.elapsed().as_secs_f64() * 1e9 / UPDATES as f64
     );
     let lib = MaterialLibrary::builtin().expect("embedded library");
@@ -168,7 +173,7 @@ fn components() {
             acc += s.relaxed[(0, 1)];
         }
         println!(
-            "ogden pk2_split {:.1} ns",
+            "  Ogden-2 pk2_split (no Prony)       {:.1}",
             t0.elapsed().as_secs_f64() * 1e9 / UPDATES as f64
         );
     }

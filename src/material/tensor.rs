@@ -26,6 +26,24 @@ pub fn from_sym6(s: &Sym6) -> Matrix3<f64> {
     Matrix3::new(s[0], s[5], s[4], s[5], s[1], s[3], s[4], s[3], s[2])
 }
 
+/// Push-forward of a symmetric 2nd Piola–Kirchhoff stress to the Cauchy stress,
+/// σ = F S Fᵀ / det F (exploits the symmetry of S and σ).
+#[inline]
+pub fn push_forward(f: &Matrix3<f64>, s: &Sym6) -> Matrix3<f64> {
+    let sm = from_sym6(s);
+    let m = f * sm;
+    let inv_j = 1.0 / f.determinant();
+    let mut out = Matrix3::zeros();
+    for i in 0..3 {
+        for j in i..3 {
+            let v = (m[(i, 0)] * f[(j, 0)] + m[(i, 1)] * f[(j, 1)] + m[(i, 2)] * f[(j, 2)]) * inv_j;
+            out[(i, j)] = v;
+            out[(j, i)] = v;
+        }
+    }
+    out
+}
+
 /// Deviatoric part dev(A) = A − tr(A)/3 · I.
 #[inline]
 pub fn dev(a: &Matrix3<f64>) -> Matrix3<f64> {
@@ -471,6 +489,14 @@ mod tests {
         let (w, v) = sym_eigen2(&Matrix2::identity());
         assert_eq!(w, Vector2::new(1.0, 1.0));
         assert_eq!(v, Matrix2::identity());
+    }
+
+    #[test]
+    fn push_forward_matches_definition() {
+        let f = Matrix3::new(1.1, 0.2, -0.1, 0.05, 0.9, 0.3, 0.0, -0.2, 1.2);
+        let s = [1.0, 2.0, 3.0, 0.4, -0.5, 0.6];
+        let expect = f * from_sym6(&s) * f.transpose() / f.determinant();
+        assert!((push_forward(&f, &s) - expect).norm() < 1e-14 * expect.norm());
     }
 
     #[test]

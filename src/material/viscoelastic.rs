@@ -18,7 +18,7 @@
 use nalgebra::Matrix3;
 
 use super::prony::{PronySeries, StepFactors};
-use super::tensor::{from_sym6, to_sym6};
+use super::tensor::{push_forward, to_sym6};
 use super::{Moduli, PointState, SolidMaterial};
 
 /// The instantaneous 2nd Piola–Kirchhoff stress of an elastic base, split for relaxation.
@@ -87,13 +87,16 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
     ) -> Matrix3<f64> {
         let split = self.base.pk2_split(f, &state.axis);
         let n = step.n.min(self.prony.len());
-        let s_total = if n == 0 {
-            split.elastic + split.relaxed
+        let e = to_sym6(&split.elastic);
+        let s0 = to_sym6(&split.relaxed);
+        let mut s = [0.0; 6];
+        if n == 0 {
+            for k in 0..6 {
+                s[k] = e[k] + s0[k];
+            }
         } else {
-            let s0 = to_sym6(&split.relaxed);
-            let mut s = [0.0; 6];
-            for (k, sk) in s.iter_mut().enumerate() {
-                *sk = step.g_inf * s0[k];
+            for k in 0..6 {
+                s[k] = e[k] + step.g_inf * s0[k];
             }
             for i in 0..n {
                 let (a, b) = (step.decay[i], step.gain[i]);
@@ -104,10 +107,8 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
                 }
             }
             state.s0_prev = s0;
-            split.elastic + from_sym6(&s)
-        };
-        let j = f.determinant();
-        let mut sig = (f * s_total * f.transpose()) / j;
+        }
+        let mut sig = push_forward(f, &s);
         sig[(0, 0)] += split.pressure;
         sig[(1, 1)] += split.pressure;
         sig[(2, 2)] += split.pressure;
