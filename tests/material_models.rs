@@ -105,6 +105,25 @@ fn stress_is_the_derivative_of_the_energy() {
 }
 
 #[test]
+fn inverted_elements_give_nan_and_keep_the_state() {
+    let lib = lib();
+    let inverted = Matrix3::from_diagonal(&Vector3::new(1.0, 1.0, -0.5));
+    for key in lib.keys() {
+        let Material::Solid(s) = lib.get(key).unwrap() else {
+            continue;
+        };
+        let mut st = PointState::default();
+        let mut f = Matrix3::identity();
+        f[(0, 1)] = 0.1;
+        s.cauchy_stress(&f, &Matrix3::zeros(), &s.step_factors(1e-4), &mut st);
+        let before = st;
+        let sig = s.cauchy_stress(&inverted, &Matrix3::zeros(), &s.step_factors(1e-4), &mut st);
+        assert!(sig.iter().all(|v| v.is_nan()), "{key}: {sig}");
+        assert_eq!(st, before, "{key}");
+    }
+}
+
+#[test]
 fn repeated_principal_stretches_are_handled() {
     // Equibiaxial and uniaxial states (two equal eigenvalues), and near-equal ones: the stress
     // is finite, symmetric and continuous.

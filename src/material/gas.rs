@@ -125,7 +125,11 @@ impl SolidMaterial for IdealGas {
         _step: &StepFactors,
         _state: &mut PointState,
     ) -> Matrix3<f64> {
-        let p = self.gauge_pressure(f.determinant());
+        let j = f.determinant();
+        if j.is_nan() || j <= 0.0 {
+            return Matrix3::repeat(f64::NAN);
+        }
+        let p = self.gauge_pressure(j);
         2.0 * self.viscosity * dev(&sym(l)) - p * Matrix3::identity()
     }
     fn density(&self) -> f64 {

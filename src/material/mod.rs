@@ -114,8 +114,8 @@ pub trait SolidMaterial {
 
     /// Cauchy stress σ (Pa) for the deformation gradient `f` (current over reference) and the
     /// velocity gradient `l` = ∂v/∂x (1/s; only the gas reads it), advancing `state` over the
-    /// step described by `step`. J = det F ≤ 0 (an inverted element) gives a non-finite
-    /// stress, to be caught by the solver's checkpoint.
+    /// step described by `step`. J = det F ≤ 0 (an inverted element) gives a NaN stress and
+    /// leaves the state untouched, to be caught by the solver's non-finite checkpoint.
     fn cauchy_stress(
         &self,
         f: &Matrix3<f64>,

@@ -85,6 +85,11 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
         step: &StepFactors,
         state: &mut PointState,
     ) -> Matrix3<f64> {
+        // Inverted or degenerate element: non-finite stress, state untouched.
+        let j = f.determinant();
+        if j.is_nan() || j <= 0.0 {
+            return Matrix3::repeat(f64::NAN);
+        }
         let split = self.base.pk2_split(f, &state.axis);
         let n = step.n.min(self.prony.len());
         let e = to_sym6(&split.elastic);
