@@ -7,8 +7,11 @@
 //! - Internally the stress is formed as a second Piola–Kirchhoff stress **S** in the reference
 //!   configuration and pushed forward, σ = F S Fᵀ / J, J = det F. Viscoelastic history is kept
 //!   in that reference frame, so rigid rotations superposed on F rotate σ and create no stress.
-//! - Abaqus forms of the energies (the paper ran Abaqus/Explicit); the hyperelastic constants
-//!   are the *instantaneous* ones (Abaqus/Explicit), the Prony series relaxes them.
+//! - Abaqus forms of the energies (the paper ran Abaqus/Explicit). The hyperelastic constants
+//!   are read as the *instantaneous* moduli (Abaqus `MODULI=INSTANTANEOUS`), which the Prony
+//!   series relaxes to g_∞ times them. (This is a reading of the paper, which does not say;
+//!   with g_∞ ≈ 0.03 for brain the long-term reading would give an instantaneous brain shear
+//!   modulus of ≈ 3 MPa, far above the published range.)
 //! - Parameters are immutable once built and validated ([`library::MaterialLibrary`]); the
 //!   per-point history lives in [`PointState`], separate from the parameters.
 //!
