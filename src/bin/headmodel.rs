@@ -9,6 +9,7 @@ use headmodel::anatomy::{
     StructureTable,
 };
 use headmodel::image::{read_labels, write_labels};
+use headmodel::material::MaterialLibrary;
 
 /// HeadModel: an image-based finite-element model of the human head.
 #[derive(Parser)]
@@ -49,6 +50,9 @@ enum Command {
         #[arg(long, default_value = "out/inspect.png")]
         png: PathBuf,
     },
+    /// Evaluate a material of the library (uniaxial, shear, volumetric, relaxation):
+    /// writes the response curve as CSV and PNG.
+    Material(headmodel::material::evaluate::MaterialArgs),
 }
 
 fn parse_scale(s: &str) -> Result<[f64; 3], String> {
@@ -100,11 +104,8 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 }
             };
             let table = StructureTable::default_table();
-            let lib = ();
-            let density = |_key: &str| -> Option<f64> {
-                let _ = lib;
-                None
-            };
+            let lib = MaterialLibrary::default();
+            let density = |key: &str| lib.get(key).ok().map(|m| m.density());
             let report = inspect(&lab, &table, &density, comp.as_ref())?;
             emit(&report.to_string())?;
             if let Some(dir) = png.parent().filter(|d| !d.as_os_str().is_empty()) {
@@ -112,6 +113,15 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
             write_montage(&png, &lab, &table, 2)?;
             emit(&format!("montage: {}\n", png.display()))?;
+        }
+        Command::Material(args) => {
+            let report = headmodel::material::evaluate::run_cli(&args)?;
+            emit(&format!(
+                "wrote {} ({} rows) and {}\n",
+                report.csv.display(),
+                report.curve.rows.len(),
+                report.png.display()
+            ))?;
         }
     }
     Ok(())
