@@ -89,3 +89,70 @@ fn build_head_names_the_missing_input() {
     assert!(!bad.status.success());
     assert!(String::from_utf8_lossy(&bad.stderr).contains("three comma-separated"));
 }
+
+/// A 10 mm cube as ASCII STL with corners at (0,0,0) and (10,10,10) mm.
+fn cube_stl(path: &std::path::Path) {
+    let v = |i: usize| {
+        [
+            (i & 1) as f64 * 10.0,
+            ((i >> 1) & 1) as f64 * 10.0,
+            ((i >> 2) & 1) as f64 * 10.0,
+        ]
+    };
+    let quads = [
+        [0, 2, 3, 1],
+        [4, 5, 7, 6],
+        [0, 1, 5, 4],
+        [2, 6, 7, 3],
+        [0, 4, 6, 2],
+        [1, 3, 7, 5],
+    ];
+    let mut s = String::from("solid cube\n");
+    for q in quads {
+        for t in [[q[0], q[1], q[2]], [q[0], q[2], q[3]]] {
+            s.push_str("facet normal 0 0 0\nouter loop\n");
+            for i in t {
+                let p = v(i);
+                s.push_str(&format!("vertex {} {} {}\n", p[0], p[1], p[2]));
+            }
+            s.push_str("endloop\nendfacet\n");
+        }
+    }
+    s.push_str("endsolid cube\n");
+    std::fs::write(path, s).unwrap();
+}
+
+#[test]
+fn paint_stl_places_a_cad_part_by_the_overwrite_rule() {
+    let dir = tempfile::tempdir().unwrap();
+    let stl = dir.path().join("cube.stl");
+    cube_stl(&stl);
+    let out = dir.path().join("edited.nii.gz");
+    // Centred on voxel centres around the MNI origin: exactly 10³ voxel centres inside.
+    let run = |overwrite: &str| {
+        headmodel()
+            .args(["paint-stl", "--stl"])
+            .arg(&stl)
+            .args(["--translate-mm", "-4.5,-4.5,-4.5", "--structure", "40"])
+            .args(["--overwrite", overwrite, "--out"])
+            .arg(&out)
+            .output()
+            .unwrap()
+    };
+    let all = run("all");
+    assert!(
+        all.status.success(),
+        "{}",
+        String::from_utf8_lossy(&all.stderr)
+    );
+    let text = String::from_utf8_lossy(&all.stdout);
+    assert!(text.contains("painted 1000 voxels"), "{text}");
+    let lab = headmodel::image::read_labels(&out).unwrap();
+    assert_eq!(lab.count(40), 1000);
+    // The origin is brain: a background-only part paints nothing there.
+    let bg = run("background");
+    assert!(String::from_utf8_lossy(&bg.stdout).contains("painted 0 voxels"));
+    let bad = run("sometimes");
+    assert_eq!(bad.status.code(), Some(1));
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--overwrite \"sometimes\""));
+}

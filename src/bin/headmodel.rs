@@ -8,7 +8,9 @@ use headmodel::anatomy::{
     build_default_head, default_head, inspect, write_montage, HeadInputs, HeadOptions,
     StructureTable,
 };
-use headmodel::image::{read_labels, write_labels};
+use headmodel::image::{
+    paint_mesh, read_labels, read_stl, write_labels, OverwriteRule, StlUnits, Transform,
+};
 use headmodel::material::MaterialLibrary;
 
 /// HeadModel: an image-based finite-element model of the human head.
@@ -50,9 +52,69 @@ enum Command {
         #[arg(long, default_value = "out/inspect.png")]
         png: PathBuf,
     },
+    /// Voxelise a closed STL surface (a helmet, a probe, a CAD part) into a label volume:
+    /// placed by p' = R·(S·p) + t, painted where the overwrite rule allows (paper §2.1.3).
+    PaintStl {
+        /// Label volume to edit; default: the embedded default head.
+        #[arg(long)]
+        labels: Option<PathBuf>,
+        /// The closed STL surface (ASCII or binary).
+        #[arg(long)]
+        stl: PathBuf,
+        /// Length unit of the STL coordinates: m, cm, mm, um or in.
+        #[arg(long, default_value = "mm")]
+        units: String,
+        /// Scale factors "sx,sy,sz" (or one factor), applied first.
+        #[arg(long, default_value = "1")]
+        scale: String,
+        /// Rotation "rx,ry,rz" in degrees about x, then y, then z (R = Rz·Ry·Rx).
+        #[arg(long, default_value = "0,0,0", allow_hyphen_values = true)]
+        rotate_deg: String,
+        /// Translation "tx,ty,tz" in millimetres (RAS), applied last.
+        #[arg(long, default_value = "0,0,0", allow_hyphen_values = true)]
+        translate_mm: String,
+        /// Label to paint: a structure key of the table or a number 1–255.
+        #[arg(long)]
+        structure: String,
+        /// What the part may overwrite: all, background, only:ID,ID… or except:ID,ID…
+        #[arg(long, default_value = "background")]
+        overwrite: String,
+        /// Output label volume (.nii or .nii.gz).
+        #[arg(long)]
+        out: PathBuf,
+    },
     /// Evaluate a material of the library (uniaxial, shear, volumetric, relaxation):
     /// writes the response curve as CSV and PNG.
     Material(headmodel::material::evaluate::MaterialArgs),
+}
+
+fn parse_triple(what: &str, s: &str) -> Result<[f64; 3], String> {
+    let v: Result<Vec<f64>, _> = s.split(',').map(|x| x.trim().parse::<f64>()).collect();
+    match v {
+        Ok(v) if v.len() == 1 && what == "--scale" => Ok([v[0]; 3]),
+        Ok(v) if v.len() == 3 && v.iter().all(|x| x.is_finite()) => Ok([v[0], v[1], v[2]]),
+        _ => Err(format!(
+            "{what} \"{s}\" is not three comma-separated finite numbers"
+        )),
+    }
+}
+
+fn parse_ids(table: &StructureTable, list: &str) -> Result<Vec<u8>, String> {
+    list.split(',')
+        .map(|x| parse_label(table, x.trim()))
+        .collect()
+}
+
+fn parse_label(table: &StructureTable, s: &str) -> Result<u8, String> {
+    if let Ok(n) = s.parse::<u8>() {
+        if n > 0 {
+            return Ok(n);
+        }
+    }
+    table
+        .by_key(s)
+        .map(|st| st.id)
+        .ok_or_else(|| format!("\"{s}\" is neither a structure key nor a label 1–255"))
 }
 
 fn parse_scale(s: &str) -> Result<[f64; 3], String> {
@@ -113,6 +175,62 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             }
             write_montage(&png, &lab, &table, 2)?;
             emit(&format!("montage: {}\n", png.display()))?;
+        }
+        Command::PaintStl {
+            labels,
+            stl,
+            units,
+            scale,
+            rotate_deg,
+            translate_mm,
+            structure,
+            overwrite,
+            out,
+        } => {
+            let table = StructureTable::default_table();
+            let mut lab = match labels {
+                Some(p) => read_labels(&p)?,
+                None => default_head()?.0,
+            };
+            let units = match units.as_str() {
+                "m" => StlUnits::Metre,
+                "cm" => StlUnits::Centimetre,
+                "mm" => StlUnits::Millimetre,
+                "um" => StlUnits::Micrometre,
+                "in" => StlUnits::Inch,
+                u => return Err(format!("--units \"{u}\" is not one of m, cm, mm, um, in").into()),
+            };
+            let t = parse_triple("--translate-mm", &translate_mm)?;
+            let transform = Transform::identity(units)
+                .with_scale(parse_triple("--scale", &scale)?)
+                .with_euler_xyz_deg(parse_triple("--rotate-deg", &rotate_deg)?)
+                .with_translation([t[0] * 1e-3, t[1] * 1e-3, t[2] * 1e-3]);
+            let id = parse_label(&table, &structure)?;
+            let rule = match overwrite.as_str() {
+                "all" => OverwriteRule::All,
+                "background" => OverwriteRule::BackgroundOnly,
+                o if o.starts_with("only:") => OverwriteRule::Only(parse_ids(&table, &o[5..])?),
+                o if o.starts_with("except:") => {
+                    OverwriteRule::AllExcept(parse_ids(&table, &o[7..])?)
+                }
+                o => {
+                    return Err(format!(
+                        "--overwrite \"{o}\" is not all, background, only:IDS or except:IDS"
+                    )
+                    .into())
+                }
+            };
+            let mesh = read_stl(&stl)?;
+            let n = paint_mesh(&mut lab, &mesh, &transform, id, &rule)?;
+            write_labels(&out, &lab)?;
+            let known = table
+                .by_id(id)
+                .map_or("not in the structure table", |s| s.key.as_str());
+            emit(&format!(
+                "painted {n} voxels ({:.2} mL) with label {id} ({known}) into {}\n",
+                n as f64 * lab.voxel_volume() * 1e6,
+                out.display()
+            ))?;
         }
         Command::Material(args) => {
             let report = headmodel::material::evaluate::run_cli(&args)?;
