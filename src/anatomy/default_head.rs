@@ -440,6 +440,12 @@ pub fn build_default_head(inputs: &HeadInputs, opts: &HeadOptions) -> Result<Bui
     st.lap("compartments");
 
     let prim = |p: &Primitive| rasterise(&grid, p, &to_template, &to_grid);
+    // Template-space position (mm) of voxel n's centre.
+    let template_mm = |n: usize| -> [f64; 3] {
+        let [i, j, k] = grid.coords(n);
+        let q = to_template(grid.voxel_to_world([i as f64, j as f64, k as f64]));
+        [q[0] / MM, q[1] / MM, q[2] / MM]
+    };
 
     // --- Brain stem: a tube along the template's brain-stem axis.
     let brainstem_tube = Primitive::Tube {
@@ -468,9 +474,7 @@ pub fn build_default_head(inputs: &HeadInputs, opts: &HeadOptions) -> Result<Bui
         if !tissue.data()[n] {
             continue;
         }
-        let [i, j, k] = labels.coords(n);
-        let q = to_template(grid.voxel_to_world([i as f64, j as f64, k as f64]));
-        let z = q[2] / MM;
+        let z = template_mm(n)[2];
         let white = wm.data()[n] >= gm.data()[n];
         labels.data_mut()[n] = if stem.data()[n] && z <= -2.0 {
             if z > -18.0 {
@@ -546,9 +550,7 @@ pub fn build_default_head(inputs: &HeadInputs, opts: &HeadOptions) -> Result<Bui
         if !icv.data()[n] || tissue.data()[n] {
             continue;
         }
-        let [i, j, k] = labels.coords(n);
-        let q = to_template(grid.voxel_to_world([i as f64, j as f64, k as f64]));
-        let (x, y, z) = (q[0] / MM, q[1] / MM, q[2] / MM);
+        let [x, y, z] = template_mm(n);
         let seeded = keep.contains(&comps.data()[n]);
         let third = x.abs() <= 3.0 && (-28.0..=0.0).contains(&y) && (-10.0..=10.0).contains(&z);
         let fourth_box =
@@ -607,8 +609,7 @@ pub fn build_default_head(inputs: &HeadInputs, opts: &HeadOptions) -> Result<Bui
         }
         let [i, j, k] = sinus.coords(n);
         let p = grid.voxel_to_world([i as f64, j as f64, k as f64]);
-        let q = to_template(p);
-        let (x, y, z) = (q[0] / MM, q[1] / MM, q[2] / MM);
+        let [x, y, z] = template_mm(n);
         let d = to_bone.data()[n] as f64;
         let dz_tent = (p[2] - tent[i + nx * j]).abs();
         let sss = x.abs() <= 4.0 && d <= 6.0 * MM && z > -10.0 && y > -105.0;
@@ -809,9 +810,7 @@ pub fn build_default_head(inputs: &HeadInputs, opts: &HeadOptions) -> Result<Bui
         if labels.data()[n] != id::SOFT {
             continue;
         }
-        let [i, j, k] = labels.coords(n);
-        let q = to_template(grid.voxel_to_world([i as f64, j as f64, k as f64]));
-        let (x, y, z) = (q[0] / MM, q[1] / MM, q[2] / MM);
+        let [x, y, z] = template_mm(n);
         let near_skull = from_icv.data()[n] <= (opts.skull_thickness + 8.0 * MM) as f32;
         let deep = depth.data()[n] >= (opts.skin_thickness + 2.0 * MM) as f32;
         let temporalis = near_skull
