@@ -21,7 +21,10 @@ fn booleans_and_paint_refuse_different_grids() {
         ("difference", ops::difference(&a, &b)),
     ] {
         let e = msg(r.unwrap_err());
-        assert!(e.contains("different grids") && e.contains("[4, 4, 5]"), "{name}: {e}");
+        assert!(
+            e.contains("different grids") && e.contains("[4, 4, 5]"),
+            "{name}: {e}"
+        );
     }
     let mut labels = a.like(0u8);
     let e = msg(ops::paint(&mut labels, &b, 3, |_| true).unwrap_err());
@@ -40,7 +43,10 @@ fn parameters_out_of_range_are_named() {
         ("sigma", ops::gaussian(&g, f64::NAN).map(|_| ())),
         ("sigma", ops::gaussian_mask(&m, -1.0).map(|_| ())),
         ("radius", ops::median_filter(&g, 99).map(|_| ())),
-        ("seed", ops::flood_fill(&m, [9, 0, 0], Connectivity::Six).map(|_| ())),
+        (
+            "seed",
+            ops::flood_fill(&m, [9, 0, 0], Connectivity::Six).map(|_| ()),
+        ),
         ("threshold", ops::threshold(&g, 2.0, 1.0).map(|_| ())),
         ("axis", ops::fill_holes_slices(&m, 3).map(|_| ())),
         (

@@ -402,7 +402,23 @@ pub fn write_montage(
     let panels = [axial, coronal, sagittal];
     let gap = 4;
     let width = panels.iter().map(|p| p.0 * zoom).sum::<usize>() + gap * (panels.len() + 1);
-    let height = panels.iter().map(|p| p.1 * zoom).max().unwrap_or(0) + 2 * gap;
+    let panels_h = panels.iter().map(|p| p.1 * zoom).max().unwrap_or(0) + 2 * gap;
+    // Legend: one swatch and "id key" per structure present, in table order.
+    let mut present = [false; 256];
+    for &l in labels.data() {
+        present[l as usize] = true;
+    }
+    let entries: Vec<(u8, String, [u8; 3])> = (1..=255u8)
+        .filter(|&l| present[l as usize])
+        .map(|l| match table.by_id(l) {
+            Some(s) => (l, s.key.clone(), s.colour),
+            None => (l, "(not in the table)".to_string(), [255, 0, 255]),
+        })
+        .collect();
+    let (col_w, row_h) = (230usize, 18usize);
+    let cols = (width / col_w).max(1);
+    let rows = entries.len().div_ceil(cols);
+    let height = panels_h + rows * row_h + gap;
     let mut rgb = vec![32u8; width * height * 3];
     let mut x0 = gap;
     for (w, h, f) in &panels {
@@ -420,6 +436,14 @@ pub fn write_montage(
         }
         x0 += w * zoom + gap;
     }
+    draw_legend(
+        path,
+        &mut rgb,
+        (width, height),
+        panels_h,
+        &entries,
+        (col_w, row_h),
+    )?;
     let file = std::fs::File::create(path).map_err(|source| ImageError::Io {
         path: path.to_path_buf(),
         source,
@@ -434,6 +458,47 @@ pub fn write_montage(
     let mut w = enc.write_header().map_err(io)?;
     w.write_image_data(&rgb).map_err(io)?;
     w.finish().map_err(io)?;
+    Ok(())
+}
+
+/// Draw the legend rows below the panels (swatch + text, embedded font).
+fn draw_legend(
+    path: &Path,
+    rgb: &mut [u8],
+    size: (usize, usize),
+    top: usize,
+    entries: &[(u8, String, [u8; 3])],
+    (col_w, row_h): (usize, usize),
+) -> Result<(), ImageError> {
+    use plotters::prelude::*;
+    let err = |e: &dyn std::fmt::Display| ImageError::Io {
+        path: path.to_path_buf(),
+        source: std::io::Error::other(format!("drawing the legend: {e}")),
+    };
+    if !crate::plot::ensure_font() {
+        return Err(err(&"the embedded font could not be registered"));
+    }
+    let cols = (size.0 / col_w).max(1);
+    let root = BitMapBackend::with_buffer(rgb, (size.0 as u32, size.1 as u32)).into_drawing_area();
+    let font = ("sans-serif", 13)
+        .into_font()
+        .color(&RGBColor(230, 230, 230));
+    for (n, (id, key, c)) in entries.iter().enumerate() {
+        let x = (4 + (n % cols) * col_w) as i32;
+        let y = (top + (n / cols) * row_h) as i32;
+        root.draw(&Rectangle::new(
+            [(x, y + 2), (x + 12, y + 14)],
+            RGBColor(c[0], c[1], c[2]).filled(),
+        ))
+        .map_err(|e| err(&e))?;
+        root.draw(&Text::new(
+            format!("{id:>2} {key}"),
+            (x + 18, y + 1),
+            font.clone(),
+        ))
+        .map_err(|e| err(&e))?;
+    }
+    root.present().map_err(|e| err(&e))?;
     Ok(())
 }
 
@@ -504,6 +569,9 @@ mod tests {
         let dec = png::Decoder::new(std::io::BufReader::new(std::fs::File::open(&p).unwrap()));
         let info = dec.read_info().unwrap().info().clone();
         assert_eq!(info.width as usize, 2 * (22 + 22 + 32) + 16);
+        // Panels (tallest: axial, 2·32 px, + 8) plus a one-column legend of two 18 px rows
+        // (skin, white matter) and a 4 px margin.
+        assert_eq!(info.height as usize, 2 * 32 + 8 + 2 * 18 + 4);
         let empty = v.like(0u8);
         assert!(write_montage(&p, &empty, &t, 1).is_err());
     }

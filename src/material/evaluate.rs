@@ -20,7 +20,6 @@
 //! history is integrated in time.
 
 use std::path::{Path, PathBuf};
-use std::sync::Once;
 
 use nalgebra::{Matrix2, Matrix3};
 
@@ -622,10 +621,6 @@ pub fn write_csv(curve: &Curve, path: &Path, title: &str) -> Result<(), Material
     })
 }
 
-/// The embedded plot font (DejaVu Sans, see resources/fonts/README.md).
-static FONT: &[u8] = include_bytes!("../../resources/fonts/DejaVuSans.ttf");
-static FONT_ONCE: Once = Once::new();
-
 /// Draws the curve's y column against its x column as an 900×600 PNG (stress in kPa).
 pub fn plot_png(curve: &Curve, path: &Path, title: &str) -> Result<(), MaterialError> {
     use plotters::prelude::*;
@@ -633,11 +628,7 @@ pub fn plot_png(curve: &Curve, path: &Path, title: &str) -> Result<(), MaterialE
         path: path.to_path_buf(),
         message: e.to_string(),
     };
-    let mut font_ok = true;
-    FONT_ONCE.call_once(|| {
-        font_ok = plotters::style::register_font("sans-serif", FontStyle::Normal, FONT).is_ok();
-    });
-    if !font_ok {
+    if !crate::plot::ensure_font() {
         return Err(perr(&"embedded font could not be registered"));
     }
     let ylabel = &curve.columns[curve.y];
