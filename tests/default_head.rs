@@ -129,3 +129,21 @@ fn committed_head_is_plausible() {
     assert!((count(1) / count(2) - 1.0).abs() < 0.05);
     assert!(count(3) > 0.05 * (count(1) + count(2)));
 }
+
+#[test]
+#[ignore = "needs the exported public inputs: run tools/test.sh"]
+fn template_dimensions_behind_the_default_scale_are_what_inspect_measures() {
+    use headmodel::anatomy::{TEMPLATE_BREADTH, TEMPLATE_LENGTH};
+    let inputs = HeadInputs::load(&inputs_dir()).unwrap_or_else(|e| panic!("{e}"));
+    let opts = HeadOptions {
+        scale: [1.0; 3],
+        ..HeadOptions::default()
+    };
+    let built = build_default_head(&inputs, &opts).unwrap();
+    let table = StructureTable::default_table();
+    let r = inspect(&built.labels, &table, &|_| None, Some(&built.compartments)).unwrap();
+    assert!((r.length - TEMPLATE_LENGTH).abs() < 1e-9, "{}", r.length);
+    assert!((r.breadth - TEMPLATE_BREADTH).abs() < 1e-9, "{}", r.breadth);
+    // The unscaled template is larger than an average head: 2.1–2.3 L intracranial.
+    assert!((2.1e-3..2.3e-3).contains(&r.intracranial_volume));
+}

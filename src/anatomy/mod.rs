@@ -6,7 +6,10 @@ pub use structures::{MembraneRule, Structure, StructureError, StructureTable};
 pub mod default_head;
 pub mod primitives;
 
-pub use default_head::{build_default_head, BuiltHead, HeadError, HeadInputs, HeadOptions};
+pub use default_head::{
+    build_default_head, BuiltHead, HeadError, HeadInputs, HeadOptions, TARGET_BREADTH,
+    TARGET_LENGTH, TEMPLATE_BREADTH, TEMPLATE_LENGTH,
+};
 pub mod inspect;
 
 pub use inspect::{inspect, write_montage, HeadReport};

@@ -6,7 +6,7 @@ use std::process::ExitCode;
 use clap::{Parser, Subcommand};
 use headmodel::anatomy::{
     build_default_head, default_head, inspect, write_montage, HeadInputs, HeadOptions,
-    StructureTable,
+    StructureTable, TEMPLATE_BREADTH, TEMPLATE_LENGTH,
 };
 use headmodel::image::{
     paint_mesh, read_labels, read_stl, write_labels, OverwriteRule, StlUnits, Transform,
@@ -34,9 +34,17 @@ enum Command {
         /// Output compartment volume (.nii or .nii.gz).
         #[arg(long, default_value = "resources/default_head_compartments.nii.gz")]
         compartments: PathBuf,
-        /// Anisotropic scale factors about the MNI origin, "sx,sy,sz".
-        #[arg(long, value_parser = parse_scale)]
+        /// Anisotropic scale factors about the MNI origin, "sx,sy,sz" (default: scaled to a
+        /// 50th-percentile male, length 197 mm and breadth 155 mm; "1,1,1" keeps the
+        /// template's size).
+        #[arg(long, value_parser = parse_scale, conflicts_with_all = ["length_mm", "breadth_mm"])]
         scale: Option<[f64; 3]>,
+        /// Target head length in mm (glabella–opisthocranion, as `inspect` measures it).
+        #[arg(long, requires = "breadth_mm")]
+        length_mm: Option<f64>,
+        /// Target head breadth in mm (maximum left–right width above the eyes).
+        #[arg(long, requires = "length_mm")]
+        breadth_mm: Option<f64>,
     },
     /// Inspect a label volume: per-structure volumes and masses, head dimensions, brain and
     /// intracranial volume, head mass, and a PNG montage of mid-slices.
@@ -132,12 +140,22 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             out,
             compartments,
             scale,
+            length_mm,
+            breadth_mm,
         } => {
             let inp = HeadInputs::load(&inputs)?;
             let mut opts = HeadOptions::default();
             if let Some(s) = scale {
                 opts.scale = s;
             }
+            if let (Some(l), Some(b)) = (length_mm, breadth_mm) {
+                opts.scale =
+                    HeadOptions::scale_to(TEMPLATE_LENGTH, TEMPLATE_BREADTH, l * 1e-3, b * 1e-3);
+            }
+            emit(&format!(
+                "scale about the MNI origin: {:.4} × {:.4} × {:.4}\n",
+                opts.scale[0], opts.scale[1], opts.scale[2]
+            ))?;
             let head = build_default_head(&inp, &opts)?;
             for (stage, t) in &head.timings {
                 eprintln!("{stage:>20}: {:8.3} s", t.as_secs_f64());
