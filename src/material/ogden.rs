@@ -13,7 +13,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::error::{invalid, positive, MaterialError};
-use super::tensor::{sym_eigen3, Spectral3};
+use super::tensor::{from_sym6, right_cauchy_green, sym_eigen3, Spectral3};
 use super::viscoelastic::{ElasticBase, Pk2Split};
 use super::Moduli;
 
@@ -24,6 +24,8 @@ pub struct Ogden {
     alpha: Vec<f64>,
     /// 2μ_i/α_i, precomputed.
     coef: Vec<f64>,
+    /// α_i/6, precomputed.
+    alpha_sixth: Vec<f64>,
     d1: f64,
     density: f64,
 }
@@ -72,6 +74,7 @@ impl Ogden {
         positive(key, "density", density)?;
         Ok(Self {
             coef: mu.iter().zip(alpha).map(|(m, a)| 2.0 * m / a).collect(),
+            alpha_sixth: alpha.iter().map(|a| a / 6.0).collect(),
             mu: mu.to_vec(),
             alpha: alpha.to_vec(),
             d1,
@@ -109,6 +112,37 @@ impl Ogden {
         tau
     }
 
+    /// Principal isochoric Kirchhoff stresses τ̄_a (Pa) from the eigenvalues x_a = λ_a² of C
+    /// (same result as [`Self::principal_kirchhoff_iso`], with fewer transcendentals).
+    ///
+    /// With ln J = Σ ln λ_a (consistent with the eigenvalues, so that the ln λ̄_a sum to zero
+    /// exactly) and u = ln(x0/x1), v = ln(x1/x2): ln λ̄_0 = (2u + v)/6, ln λ̄_1 = (v − u)/6,
+    /// ln λ̄_2 = −(u + 2v)/6, hence λ̄_2^α = 1/(λ̄_0^α λ̄_1^α): two logarithms and two
+    /// exponentials per term instead of three and three. `inv_w` holds 1/x_a.
+    #[inline]
+    fn kirchhoff_iso_from_eigenvalues(
+        &self,
+        w: &Vector3<f64>,
+        inv_w: &Vector3<f64>,
+    ) -> Vector3<f64> {
+        let u = (w[0] * inv_w[1]).ln();
+        let v = (w[1] * inv_w[2]).ln();
+        // 6 ln λ̄_0 and 6 ln λ̄_1 (the factor 1/6 is folded into α_i/6).
+        let l0 = 2.0 * u + v;
+        let l1 = v - u;
+        let mut tau = [0.0; 3];
+        for (&a6, &k) in self.alpha_sixth.iter().zip(&self.coef) {
+            let p0 = (a6 * l0).exp();
+            let p1 = (a6 * l1).exp();
+            let p2 = 1.0 / (p0 * p1);
+            let mean = (p0 + p1 + p2) * (1.0 / 3.0);
+            tau[0] += k * (p0 - mean);
+            tau[1] += k * (p1 - mean);
+            tau[2] += k * (p2 - mean);
+        }
+        Vector3::from(tau)
+    }
+
     /// Isochoric energy Σ 2μ_i/α_i² (Σ_a λ̄_a^α_i − 3) from ln λ̄_a (J/m³).
     pub fn energy_iso(&self, ln_bar: &[f64; 3]) -> f64 {
         self.alpha
@@ -131,18 +165,15 @@ impl Ogden {
 impl ElasticBase for Ogden {
     #[inline]
     fn pk2_split(&self, f: &Matrix3<f64>, _axis: &[f64; 3]) -> Pk2Split {
-        let c = f.transpose() * f;
-        let sp = Spectral3::new(&c);
+        let sp = Spectral3::from_sym6(&right_cauchy_green(f));
         let w = sp.eigenvalues();
         let j = f.determinant();
-        // ln λ_a = ½ ln x_a and ln J = Σ ln λ_a (consistent with the eigenvalues, so the
-        // ln λ̄_a sum to zero); the pressure uses det F.
-        let ll = [0.5 * w[0].ln(), 0.5 * w[1].ln(), 0.5 * w[2].ln()];
-        let ln_j3 = (ll[0] + ll[1] + ll[2]) * (1.0 / 3.0);
-        let ln_bar = [ll[0] - ln_j3, ll[1] - ln_j3, ll[2] - ln_j3];
-        let tau = self.principal_kirchhoff_iso(&ln_bar);
+        // S_iso = Σ_a (τ̄_a/x_a) N_a⊗N_a; the reciprocals 1/x_a do not wait for τ̄.
+        let inv_w = Vector3::new(1.0 / w[0], 1.0 / w[1], 1.0 / w[2]);
+        let tau = self.kirchhoff_iso_from_eigenvalues(&w, &inv_w);
+        let s_iso = sp.synthesize_sym6(&tau.component_mul(&inv_w));
         Pk2Split {
-            relaxed: sp.synthesize(&Vector3::new(tau[0] / w[0], tau[1] / w[1], tau[2] / w[2])),
+            relaxed: from_sym6(&s_iso),
             elastic: Matrix3::zeros(),
             pressure: 2.0 / self.d1 * (j - 1.0),
         }

@@ -30,18 +30,52 @@ pub fn from_sym6(s: &Sym6) -> Matrix3<f64> {
 /// σ = F S Fᵀ / det F (exploits the symmetry of S and σ).
 #[inline]
 pub fn push_forward(f: &Matrix3<f64>, s: &Sym6) -> Matrix3<f64> {
-    let sm = from_sym6(s);
-    let m = f * sm;
-    let inv_j = 1.0 / f.determinant();
-    let mut out = Matrix3::zeros();
-    for i in 0..3 {
-        for j in i..3 {
-            let v = (m[(i, 0)] * f[(j, 0)] + m[(i, 1)] * f[(j, 1)] + m[(i, 2)] * f[(j, 2)]) * inv_j;
-            out[(i, j)] = v;
-            out[(j, i)] = v;
-        }
+    let sig = push_forward_sym6(f, s, 1.0 / f.determinant());
+    from_sym6(&sig)
+}
+
+/// σ = F S Fᵀ · `inv_j` in [`Sym6`] order for a symmetric S (`inv_j` = 1/det F; the caller
+/// passes it when it already has det F).
+#[inline]
+pub fn push_forward_sym6(f: &Matrix3<f64>, s: &Sym6, inv_j: f64) -> Sym6 {
+    let (s00, s11, s22, s12, s02, s01) = (s[0], s[1], s[2], s[3], s[4], s[5]);
+    // Rows of M = F S.
+    let mut m = [[0.0; 3]; 3];
+    for (i, mi) in m.iter_mut().enumerate() {
+        let (f0, f1, f2) = (f[(i, 0)], f[(i, 1)], f[(i, 2)]);
+        *mi = [
+            f0 * s00 + f1 * s01 + f2 * s02,
+            f0 * s01 + f1 * s11 + f2 * s12,
+            f0 * s02 + f1 * s12 + f2 * s22,
+        ];
     }
-    out
+    let dot = |i: usize, j: usize| {
+        (m[i][0] * f[(j, 0)] + m[i][1] * f[(j, 1)] + m[i][2] * f[(j, 2)]) * inv_j
+    };
+    [
+        dot(0, 0),
+        dot(1, 1),
+        dot(2, 2),
+        dot(1, 2),
+        dot(0, 2),
+        dot(0, 1),
+    ]
+}
+
+/// Right Cauchy–Green tensor C = FᵀF in [`Sym6`] order.
+#[inline]
+pub fn right_cauchy_green(f: &Matrix3<f64>) -> Sym6 {
+    let col = |j: usize| [f[(0, j)], f[(1, j)], f[(2, j)]];
+    let (c0, c1, c2) = (col(0), col(1), col(2));
+    let dot = |a: &[f64; 3], b: &[f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    [
+        dot(&c0, &c0),
+        dot(&c1, &c1),
+        dot(&c2, &c2),
+        dot(&c1, &c2),
+        dot(&c0, &c2),
+        dot(&c0, &c1),
+    ]
 }
 
 /// Deviatoric part dev(A) = A − tr(A)/3 · I.
@@ -207,15 +241,19 @@ impl Spectral3 {
     /// Decomposes the symmetric `a` (only the upper triangle's symmetric part is used).
     #[inline]
     pub fn new(a: &Matrix3<f64>) -> Self {
-        let a01 = 0.5 * (a[(0, 1)] + a[(1, 0)]);
-        let a02 = 0.5 * (a[(0, 2)] + a[(2, 0)]);
-        let a12 = 0.5 * (a[(1, 2)] + a[(2, 1)]);
-        let q = (a[(0, 0)] + a[(1, 1)] + a[(2, 2)]) / 3.0;
-        let b00 = a[(0, 0)] - q;
-        let b11 = a[(1, 1)] - q;
-        let b22 = a[(2, 2)] - q;
+        Self::from_sym6(&to_sym6(a))
+    }
+
+    /// Decomposes the symmetric tensor `a` given in [`Sym6`] order `[xx, yy, zz, yz, xz, xy]`.
+    #[inline]
+    pub fn from_sym6(a: &Sym6) -> Self {
+        let (a00, a11, a22, a12, a02, a01) = (a[0], a[1], a[2], a[3], a[4], a[5]);
+        let q = (a00 + a11 + a22) * (1.0 / 3.0);
+        let b00 = a00 - q;
+        let b11 = a11 - q;
+        let b22 = a22 - q;
         let off = a01 * a01 + a02 * a02 + a12 * a12;
-        let p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) / 6.0;
+        let p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) * (1.0 / 6.0);
         let p = p2.sqrt();
         // The shift loses ≈ ε|q| absolutely: use Sylvester only when the deviation from a
         // multiple of the identity is well resolved (p > 1e-7 |q|), else the eigenvectors.
@@ -223,29 +261,35 @@ impl Spectral3 {
             let c00 = b11 * b22 - a12 * a12;
             let c01 = a01 * b22 - a12 * a02;
             let c02 = a01 * a12 - b11 * a02;
-            let det = (b00 * c00 - a01 * c01 + a02 * c02) / (p * p2);
-            let half_det = (0.5 * det).clamp(-1.0, 1.0);
-            let angle = half_det.acos() / 3.0;
-            // cos(φ + 2π/3) = −cos φ/2 − (√3/2) sin φ.
-            let (sn, cs) = angle.sin_cos();
-            let beta2 = 2.0 * cs;
-            let beta0 = -cs - 1.732_050_807_568_877_2 * sn;
+            // det(B/p)/2, B = A − q I.
+            let half_det =
+                ((b00 * c00 - a01 * c01 + a02 * c02) * (0.5 / (p * p2))).clamp(-1.0, 1.0);
+            // Roots of β³ − 3β = 2r (r = half_det): β2 = 2 cos(acos(r)/3) and, by the
+            // symmetry r → −r, β → −β, β0 = −β2(−r); β1 = −(β0 + β2) (the roots sum to 0).
+            let beta2 = cubic_largest_root(half_det);
+            let beta0 = -cubic_largest_root(-half_det);
             let beta1 = -(beta0 + beta2);
-            // Gaps in units of p: β1 − β0 and β2 − β1; the spread is β2 − β0 ≤ 2√3.
+            // Gaps in units of p: β1 − β0 and β2 − β1; the spread is β2 − β0 ≤ 2√3. A NaN
+            // (only possible at an exactly double root) fails the test: eigenvectors.
             let gap = (beta1 - beta0).min(beta2 - beta1);
             if gap > SYLVESTER_MIN_SEPARATION * (beta2 - beta0) {
                 let y = Vector3::new(p * beta0, p * beta1, p * beta2);
-                let b = Matrix3::new(b00, a01, a02, a01, b11, a12, a02, a12, b22);
-                let b2 = b * b;
+                // B² (symmetric: six distinct entries).
+                let s00 = b00 * b00 + a01 * a01 + a02 * a02;
+                let s11 = a01 * a01 + b11 * b11 + a12 * a12;
+                let s22 = a02 * a02 + a12 * a12 + b22 * b22;
+                let s01 = b00 * a01 + a01 * b11 + a02 * a12;
+                let s02 = b00 * a02 + a01 * a12 + a02 * b22;
+                let s12 = a01 * a02 + b11 * a12 + a12 * b22;
                 return Spectral3::Separated {
                     eig: y.add_scalar(q),
                     y,
-                    b,
-                    b2,
+                    b: Matrix3::new(b00, a01, a02, a01, b11, a12, a02, a12, b22),
+                    b2: Matrix3::new(s00, s01, s02, s01, s11, s12, s02, s12, s22),
                 };
             }
         }
-        let (eig, vecs) = sym_eigen3(a);
+        let (eig, vecs) = sym_eigen3(&from_sym6(a));
         Spectral3::Vectors { eig, vecs }
     }
 
@@ -257,18 +301,32 @@ impl Spectral3 {
         }
     }
 
+    /// Σ_a w_a P_a for weights `w` in the order of [`Self::eigenvalues`], in [`Sym6`] order
+    /// (the same tensor as [`Self::synthesize`], formed on the six distinct entries only).
+    #[inline]
+    pub fn synthesize_sym6(&self, w: &Vector3<f64>) -> Sym6 {
+        match self {
+            Spectral3::Separated { y, b, b2, .. } => {
+                let (k0, k1, k2) = sylvester_coefficients(y, w);
+                [
+                    k0 + k1 * b[(0, 0)] + k2 * b2[(0, 0)],
+                    k0 + k1 * b[(1, 1)] + k2 * b2[(1, 1)],
+                    k0 + k1 * b[(2, 2)] + k2 * b2[(2, 2)],
+                    k1 * b[(1, 2)] + k2 * b2[(1, 2)],
+                    k1 * b[(0, 2)] + k2 * b2[(0, 2)],
+                    k1 * b[(0, 1)] + k2 * b2[(0, 1)],
+                ]
+            }
+            Spectral3::Vectors { vecs, .. } => to_sym6(&spectral(w, vecs)),
+        }
+    }
+
     /// Σ_a w_a P_a for weights `w` in the order of [`Self::eigenvalues`].
     #[inline]
     pub fn synthesize(&self, w: &Vector3<f64>) -> Matrix3<f64> {
         match self {
             Spectral3::Separated { y, b, b2, .. } => {
-                let (y0, y1, y2) = (y[0], y[1], y[2]);
-                let d0 = w[0] / ((y0 - y1) * (y0 - y2));
-                let d1 = w[1] / ((y1 - y0) * (y1 - y2));
-                let d2 = w[2] / ((y2 - y0) * (y2 - y1));
-                let k2 = d0 + d1 + d2;
-                let k1 = -(d0 * (y1 + y2) + d1 * (y0 + y2) + d2 * (y0 + y1));
-                let k0 = d0 * y1 * y2 + d1 * y0 * y2 + d2 * y0 * y1;
+                let (k0, k1, k2) = sylvester_coefficients(y, w);
                 let mut m = k1 * b + k2 * b2;
                 m[(0, 0)] += k0;
                 m[(1, 1)] += k0;
@@ -278,6 +336,58 @@ impl Spectral3 {
             Spectral3::Vectors { vecs, .. } => spectral(w, vecs),
         }
     }
+}
+
+/// Coefficients (k0, k1, k2) of Σ_a w_a P_a = k0 I + k1 B + k2 B² for the shifted eigenvalues
+/// y_a of B (Sylvester's formula, see [`Spectral3`]).
+#[inline]
+fn sylvester_coefficients(y: &Vector3<f64>, w: &Vector3<f64>) -> (f64, f64, f64) {
+    let (y0, y1, y2) = (y[0], y[1], y[2]);
+    // The reciprocals depend on the eigenvalues only, not on the weights (which usually
+    // come last): multiplying keeps the divisions off the critical path.
+    let d0 = w[0] * (1.0 / ((y0 - y1) * (y0 - y2)));
+    let d1 = w[1] * (1.0 / ((y1 - y0) * (y1 - y2)));
+    let d2 = w[2] * (1.0 / ((y2 - y0) * (y2 - y1)));
+    let k2 = d0 + d1 + d2;
+    let k1 = -(d0 * (y1 + y2) + d1 * (y0 + y2) + d2 * (y0 + y1));
+    let k0 = d0 * y1 * y2 + d1 * y0 * y2 + d2 * y0 * y1;
+    (k0, k1, k2)
+}
+
+/// Largest root β ∈ [1, 2] of the depressed cubic β³ − 3β = 2r for r ∈ [−1, 1], i.e.
+/// 2 cos(acos(r)/3), without trigonometric functions.
+///
+/// β is an analytic function of s = √(1 + r) on [0, √2] (the double root at r = −1 is
+/// unfolded by the square root), so a degree-9 polynomial in s (Chebyshev interpolant,
+/// |error| ≤ 1.1e-9, evaluated by Estrin's scheme for a short dependency chain) is a close
+/// start; one Newton step then brings it to rounding level wherever the root is separated
+/// from the middle one by more than ≈ 1e-3 of the spread, which is where [`Spectral3`] uses
+/// it. Closer roots are ill-conditioned in r for any method, and [`Spectral3`] falls back to
+/// [`sym_eigen3`] there.
+#[inline]
+fn cubic_largest_root(r: f64) -> f64 {
+    const C: [f64; 10] = [
+        1.000_000_001_091_846_8,
+        0.816_496_425_880_948_6,
+        -0.111_107_417_673_900_77,
+        0.037_766_003_200_346_024,
+        -0.016_290_735_547_836_017,
+        0.007_590_071_808_468_464,
+        -0.003_341_942_293_332_066,
+        0.001_187_457_419_672_644_8,
+        -0.000_280_595_868_935_051_64,
+        0.000_031_539_847_368_256_215,
+    ];
+    let s = (1.0 + r).sqrt();
+    let s2 = s * s;
+    let s4 = s2 * s2;
+    let s8 = s4 * s4;
+    let b = (C[0] + C[1] * s + s2 * (C[2] + C[3] * s))
+        + s4 * (C[4] + C[5] * s + s2 * (C[6] + C[7] * s))
+        + s8 * (C[8] + C[9] * s);
+    // Newton: β − f/f', f = β³ − 3β − 2r, f' = 3(β² − 1).
+    let bb = b * b;
+    b - ((bb - 3.0) * b - 2.0 * r) / (3.0 * (bb - 1.0))
 }
 
 /// Unit eigenvector of the (simple) eigenvalue `e` of the symmetric `m`: the longest cross
@@ -477,6 +587,52 @@ mod tests {
             Spectral3::new(&Matrix3::identity()),
             Spectral3::Vectors { .. }
         ));
+    }
+
+    #[test]
+    fn cubic_root_matches_trigonometric_form() {
+        // Largest root of β³ − 3β = 2r against 2 cos(acos(r)/3), and the smallest one through
+        // the symmetry β0(r) = −β2(−r), across [−1, 1] with the ends resolved finely.
+        let mut rs: Vec<f64> = (0..=2000).map(|i| -1.0 + i as f64 / 1000.0).collect();
+        for k in 1..=60 {
+            let d = 10f64.powf(-(k as f64) / 4.0);
+            rs.extend([-1.0 + d, 1.0 - d]);
+        }
+        for r in rs {
+            let trig = 2.0 * (r.acos() / 3.0).cos();
+            let got = cubic_largest_root(r);
+            // Relative gap of the two largest roots (in units of the spread ≈ 3).
+            let b1 = -(got - cubic_largest_root(-r));
+            let gap = (got - b1) / 3.0;
+            let tol = if gap > 1e-3 { 1e-13 } else { 1e-6 };
+            assert!((got - trig).abs() < tol, "r = {r:e}: {got} vs {trig}");
+            assert!((1.0..=2.0 + 1e-15).contains(&got), "r = {r:e}: {got}");
+        }
+        assert!((cubic_largest_root(1.0) - 2.0).abs() < 1e-15);
+        assert!((cubic_largest_root(0.0) - 3f64.sqrt()).abs() < 1e-15);
+        assert!((cubic_largest_root(-1.0) - 1.0).abs() < 1e-8);
+    }
+
+    #[test]
+    fn sym6_helpers_match_matrix_forms() {
+        let f = Matrix3::new(1.1, 0.2, -0.1, 0.05, 0.9, 0.3, 0.0, -0.2, 1.2);
+        let c = right_cauchy_green(&f);
+        assert!((from_sym6(&c) - f.transpose() * f).norm() < 1e-15);
+        let s = [1.0, 2.0, 3.0, 0.4, -0.5, 0.6];
+        let j = f.determinant();
+        let expect = f * from_sym6(&s) * f.transpose() / j;
+        let got = from_sym6(&push_forward_sym6(&f, &s, 1.0 / j));
+        assert!((got - expect).norm() < 1e-14 * expect.norm());
+        // Sym6 synthesis equals the matrix one, on both paths.
+        let rot = nalgebra::Rotation3::from_euler_angles(0.3, -0.7, 1.1).into_inner();
+        let w = Vector3::new(0.7, -1.3, 2.9);
+        for d in [Vector3::new(0.8, 1.0, 1.3), Vector3::new(1.0, 1.0, 1.5)] {
+            let a = rot * Matrix3::from_diagonal(&d) * rot.transpose();
+            let sp = Spectral3::from_sym6(&to_sym6(&a));
+            assert_eq!(sp, Spectral3::new(&a));
+            let m = sp.synthesize(&w);
+            assert!((from_sym6(&sp.synthesize_sym6(&w)) - m).norm() < 1e-14 * m.norm());
+        }
     }
 
     #[test]

@@ -18,7 +18,7 @@
 use nalgebra::Matrix3;
 
 use super::prony::{PronySeries, StepFactors};
-use super::tensor::{push_forward, to_sym6};
+use super::tensor::{from_sym6, push_forward_sym6, to_sym6};
 use super::{Moduli, PointState, SolidMaterial};
 
 /// The instantaneous 2nd Piola–Kirchhoff stress of an elastic base, split for relaxation.
@@ -100,24 +100,28 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
                 s[k] = e[k] + s0[k];
             }
         } else {
+            // Increment of the relaxed stress over the step, shared by all terms.
+            let mut ds = [0.0; 6];
             for k in 0..6 {
                 s[k] = e[k] + step.g_inf * s0[k];
+                ds[k] = s0[k] - state.s0_prev[k];
             }
-            for i in 0..n {
-                let (a, b) = (step.decay[i], step.gain[i]);
-                let h = &mut state.history[i];
+            for (h, (&a, &b)) in state.history[..n]
+                .iter_mut()
+                .zip(step.decay.iter().zip(&step.gain))
+            {
                 for k in 0..6 {
-                    h[k] = a * h[k] + b * (s0[k] - state.s0_prev[k]);
+                    h[k] = a * h[k] + b * ds[k];
                     s[k] += h[k];
                 }
             }
             state.s0_prev = s0;
         }
-        let mut sig = push_forward(f, &s);
-        sig[(0, 0)] += split.pressure;
-        sig[(1, 1)] += split.pressure;
-        sig[(2, 2)] += split.pressure;
-        sig
+        let mut sig = push_forward_sym6(f, &s, 1.0 / j);
+        sig[0] += split.pressure;
+        sig[1] += split.pressure;
+        sig[2] += split.pressure;
+        from_sym6(&sig)
     }
 
     fn density(&self) -> f64 {
