@@ -211,7 +211,9 @@ pub const SYLVESTER_MIN_SEPARATION: f64 = 1e-3;
 /// For well-separated eigenvalues the projections come from Sylvester's formula on the
 /// shifted matrix B = A − q I (q = tr A/3, y_a = x_a − q):
 /// P_a = (B − y_b I)(B − y_c I)/((y_a − y_b)(y_a − y_c)), so Σ w_a P_a = k0 I + k1 B + k2 B²,
-/// which needs no eigenvectors (cheap). When two eigenvalues are closer than
+/// which needs no eigenvectors (cheap). The eigenvalues on this path come from the
+/// characteristic cubic of B/p without trigonometric functions (a polynomial start and one
+/// Newton step, see `cubic_largest_root`). When two eigenvalues are closer than
 /// [`SYLVESTER_MIN_SEPARATION`] times the spread (including repeated ones), or when A is
 /// within 1e-7 (relative) of a multiple of the identity, the orthonormal eigenvectors of
 /// [`sym_eigen3`] are used instead.
@@ -261,9 +263,11 @@ impl Spectral3 {
             let c00 = b11 * b22 - a12 * a12;
             let c01 = a01 * b22 - a12 * a02;
             let c02 = a01 * a12 - b11 * a02;
-            // det(B/p)/2, B = A − q I.
-            let half_det =
-                ((b00 * c00 - a01 * c01 + a02 * c02) * (0.5 / (p * p2))).clamp(-1.0, 1.0);
+            // det(B/p)/2, B = A − q I, with 1/p³ = p (1/p2)² (the square root and the
+            // division run in parallel).
+            let inv_p2 = 1.0 / p2;
+            let half_det = ((b00 * c00 - a01 * c01 + a02 * c02) * (0.5 * p * inv_p2 * inv_p2))
+                .clamp(-1.0, 1.0);
             // Roots of β³ − 3β = 2r (r = half_det): β2 = 2 cos(acos(r)/3) and, by the
             // symmetry r → −r, β → −β, β0 = −β2(−r); β1 = −(β0 + β2) (the roots sum to 0).
             let beta2 = cubic_largest_root(half_det);
