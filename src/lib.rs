@@ -11,3 +11,4 @@
 pub mod anatomy;
 pub mod image;
 pub mod material;
+pub mod mesh;

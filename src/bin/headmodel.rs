@@ -53,6 +53,9 @@ enum Command {
     /// Evaluate a material of the library (uniaxial, shear, volumetric, relaxation):
     /// writes the response curve as CSV and PNG.
     Material(headmodel::material::evaluate::MaterialArgs),
+    /// Mesh a label volume (default: the embedded head) into voxel hexahedra with
+    /// membranes and sets; writes a VTU and prints the quality report.
+    Mesh(headmodel::mesh::cli::MeshArgs),
 }
 
 fn parse_scale(s: &str) -> Result<[f64; 3], String> {
@@ -122,6 +125,24 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 report.curve.rows.len(),
                 report.png.display()
             ))?;
+        }
+        Command::Mesh(args) => {
+            let run = headmodel::mesh::cli::run_cli(&args)?;
+            if args.report {
+                emit(&run.report.to_string())?;
+            } else {
+                let q = &run.report.quality;
+                emit(&format!(
+                    "{} {} elements, {} nodes, {} shells; min scaled Jacobian {:.3}; {} warnings\n",
+                    q.elements,
+                    q.kind,
+                    q.nodes,
+                    q.shells,
+                    q.min_scaled_jacobian,
+                    run.report.warnings.len()
+                ))?;
+            }
+            emit(&format!("wrote {}\n", run.out.display()))?;
         }
     }
     Ok(())

@@ -1,0 +1,178 @@
+//! The `headmodel mesh` subcommand: arguments and the run.
+
+use std::path::PathBuf;
+
+use super::{build_mesh, write_vtu, Merge, MeshError, MeshMethod, MeshOptions, MeshReport};
+use crate::anatomy::{default_head, StructureTable};
+use crate::image::read_labels;
+
+/// The meshing method on the command line.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum MethodArg {
+    /// Voxel hexahedra (Route 1).
+    Hex,
+}
+
+/// Arguments of `headmodel mesh`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct MeshArgs {
+    /// Label volume (.nii or .nii.gz); default: the embedded default head.
+    #[arg(long)]
+    pub labels: Option<PathBuf>,
+    /// Compartment volume on the same grid (for falx and tentorium); default: the
+    /// default head's when --labels is not given.
+    #[arg(long)]
+    pub compartments: Option<PathBuf>,
+    /// Mesh options as JSON (the fields of `MeshOptions`, element_size in metres); the
+    /// flags below override it.
+    #[arg(long)]
+    pub options: Option<PathBuf>,
+    /// Element size with unit: "4mm", "0.4cm", "0.004m"; a bare number is metres.
+    #[arg(long)]
+    pub element_size: Option<String>,
+    /// Meshing method.
+    #[arg(long, value_enum)]
+    pub method: Option<MethodArg>,
+    /// Merge structures: "key1,key2=target" (repeatable).
+    #[arg(long = "merge")]
+    pub merges: Vec<String>,
+    /// Output VTU file.
+    #[arg(long, default_value = "out/head.vtu")]
+    pub out: PathBuf,
+    /// Print the full report (quality, per-structure volumes, membranes, warnings).
+    #[arg(long)]
+    pub report: bool,
+}
+
+/// Parse a length with unit (`mm`, `cm`, `m`; bare = metres) into metres.
+pub fn parse_length(s: &str) -> Result<f64, MeshError> {
+    let t = s.trim();
+    let (num, scale) = if let Some(n) = t.strip_suffix("mm") {
+        (n, 1e-3)
+    } else if let Some(n) = t.strip_suffix("cm") {
+        (n, 1e-2)
+    } else if let Some(n) = t.strip_suffix('m') {
+        (n, 1.0)
+    } else {
+        (t, 1.0)
+    };
+    let bad = |reason: &str| MeshError::InvalidOption {
+        name: "--element-size".into(),
+        reason: format!("\"{s}\" {reason}"),
+    };
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| bad("is not a number with an optional unit mm, cm or m"))?;
+    let m = v * scale;
+    if !(m.is_finite() && m > 0.0) {
+        return Err(bad("must be finite and > 0"));
+    }
+    Ok(m)
+}
+
+/// Parse `"a,b=c"` into a [`Merge`].
+pub fn parse_merge(s: &str) -> Result<Merge, MeshError> {
+    let bad = || MeshError::InvalidOption {
+        name: "--merge".into(),
+        reason: format!("\"{s}\" is not \"key1,key2=target\""),
+    };
+    let (from, to) = s.split_once('=').ok_or_else(bad)?;
+    let from: Vec<String> = from
+        .split(',')
+        .map(|k| k.trim().to_string())
+        .filter(|k| !k.is_empty())
+        .collect();
+    if from.is_empty() || to.trim().is_empty() {
+        return Err(bad());
+    }
+    Ok(Merge {
+        from,
+        to: to.trim().to_string(),
+    })
+}
+
+/// What `headmodel mesh` did.
+#[derive(Debug)]
+pub struct MeshRun {
+    /// The report.
+    pub report: MeshReport,
+    /// The VTU written.
+    pub out: PathBuf,
+}
+
+/// Run `headmodel mesh`: read the volumes, mesh, write the VTU.
+pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
+    let mut opts = match &args.options {
+        Some(p) => {
+            let text = std::fs::read_to_string(p).map_err(|source| MeshError::Io {
+                path: p.display().to_string(),
+                source,
+            })?;
+            MeshOptions::from_json(&text, &p.display().to_string())?
+        }
+        None => MeshOptions::with_element_size(f64::NAN),
+    };
+    if let Some(h) = &args.element_size {
+        opts.element_size = parse_length(h)?;
+    } else if args.options.is_none() {
+        return Err(Box::new(MeshError::InvalidOption {
+            name: "--element-size".into(),
+            reason: "is required (e.g. 4mm) unless --options gives element_size".into(),
+        }));
+    }
+    if let Some(MethodArg::Hex) = args.method {
+        opts.method = MeshMethod::Hex;
+    }
+    for m in &args.merges {
+        opts.merges.push(parse_merge(m)?);
+    }
+    let (labels, comp) = match &args.labels {
+        Some(p) => (
+            read_labels(p)?,
+            args.compartments.as_ref().map(|c| read_labels(c)).transpose()?,
+        ),
+        None => {
+            let (l, c) = default_head()?;
+            let c = match &args.compartments {
+                Some(p) => read_labels(p)?,
+                None => c,
+            };
+            (l, Some(c))
+        }
+    };
+    let table = StructureTable::default_table();
+    let (mesh, report) = build_mesh(&labels, comp.as_ref(), &table, &opts)?;
+    if let Some(dir) = args.out.parent().filter(|d| !d.as_os_str().is_empty()) {
+        std::fs::create_dir_all(dir).map_err(|source| MeshError::Io {
+            path: dir.display().to_string(),
+            source,
+        })?;
+    }
+    write_vtu(&args.out, &mesh)?;
+    Ok(MeshRun {
+        report,
+        out: args.out.clone(),
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lengths_and_merges_parse() {
+        assert!((parse_length("4mm").unwrap() - 0.004).abs() < 1e-15);
+        assert!((parse_length(" 0.4 cm").unwrap() - 0.004).abs() < 1e-15);
+        assert!((parse_length("0.004").unwrap() - 0.004).abs() < 1e-15);
+        assert!((parse_length("0.004m").unwrap() - 0.004).abs() < 1e-15);
+        for bad in ["", "mm", "-2mm", "0", "nanmm", "4 furlongs"] {
+            let e = parse_length(bad).unwrap_err().to_string();
+            assert!(e.contains("--element-size"), "{bad}: {e}");
+        }
+        let m = parse_merge("cerebrum_grey_matter, cerebrum_white_matter=brain").unwrap();
+        assert_eq!(m.from, ["cerebrum_grey_matter", "cerebrum_white_matter"]);
+        assert_eq!(m.to, "brain");
+        assert!(parse_merge("a,b").is_err() && parse_merge("=b").is_err());
+    }
+}

@@ -1,0 +1,131 @@
+//! Meshing the label volume: the mesh data model and Route 1, voxel hexahedra (paper
+//! §2.1.4–2.1.5, issue 3).
+//!
+//! [`build_mesh`] takes a label volume (ids of the [`StructureTable`]), an optional
+//! compartment volume on the same grid and [`MeshOptions`], and returns a [`Mesh`] with
+//!
+//! * hex8 solids at element size `h` on the label volume resampled to spacing `h`
+//!   (label-aware, [`resample_labels`](crate::image::ops::resample_labels) with
+//!   `preserve_thin`), one element per foreground voxel, nodes shared (conforming by
+//!   construction);
+//! * element and node sets per structure key, node sets of user regions;
+//! * the exterior surface and the interfaces between structure pairs as facet lists with
+//!   outward unit normals and areas;
+//! * membranes as quad shells on voxel faces, sharing the solid nodes;
+//! * the local material axis 3 of the transversely isotropic parts;
+//! * a [`MeshReport`]: counts, quality (scaled Jacobian, edge aspect ratio), per-structure
+//!   mesh volume against image volume, membranes, warnings.
+//!
+//! [`write_vtu`] exports the mesh for ParaView (and meshio).
+
+pub mod cli;
+mod hex;
+pub mod model;
+pub mod options;
+pub mod quality;
+pub mod vtu;
+
+pub use hex::{estimate_memory, MemoryEstimate};
+pub use model::{
+    hex8_volume, quad_normal_area, Facet, InterfaceSurface, Mesh, NamedSet, Shell, Solids,
+    HEX8_CORNERS, HEX8_FACES,
+};
+pub use options::{
+    Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, DEFAULT_MAX_MEMORY_BYTES,
+};
+pub use quality::{
+    hex8_edge_aspect_ratio, hex8_scaled_jacobian, scaled_jacobians, MembraneSummary,
+    MeshReport, QualitySummary, StructureFidelity,
+};
+pub use vtu::write_vtu;
+
+use crate::anatomy::StructureTable;
+use crate::image::{ImageError, LabelVolume};
+
+/// Errors of the mesher.
+#[derive(Debug, thiserror::Error)]
+pub enum MeshError {
+    /// An option is out of range or malformed.
+    #[error("mesh option {name}: {reason}")]
+    InvalidOption {
+        /// The option (or the file it came from).
+        name: String,
+        /// What is wrong.
+        reason: String,
+    },
+    /// An option names a structure key the table does not have.
+    #[error("mesh option {option}: unknown structure key \"{key}\"")]
+    UnknownStructure {
+        /// The key.
+        key: String,
+        /// The option that named it.
+        option: String,
+    },
+    /// The label volume holds an id that is not a volume structure of the table.
+    #[error("label volume: {voxels} voxels have id {id}, which is {reason}")]
+    UnknownLabel {
+        /// The id.
+        id: u8,
+        /// How many voxels carry it.
+        voxels: usize,
+        /// Why it cannot be meshed.
+        reason: String,
+    },
+    /// Nothing to mesh.
+    #[error("empty mesh: {0}")]
+    Empty(String),
+    /// The mesh would not fit the memory limit.
+    #[error(
+        "mesh too large at h = {element_size_mm} mm: about {elements} elements and {nodes} nodes need an estimated {estimate_bytes} bytes ({:.2} GiB), above the limit of {limit_bytes} bytes ({:.2} GiB){extra}",
+        *estimate_bytes as f64 / (1u64 << 30) as f64,
+        *limit_bytes as f64 / (1u64 << 30) as f64
+    )]
+    TooLarge {
+        /// Element size, mm.
+        element_size_mm: f64,
+        /// Estimated elements.
+        elements: u64,
+        /// Estimated nodes.
+        nodes: u64,
+        /// Estimated bytes.
+        estimate_bytes: u64,
+        /// The limit, bytes.
+        limit_bytes: u64,
+        /// Further reason (index range), or empty.
+        extra: String,
+    },
+    /// A membrane needs the compartment volume and none was given.
+    #[error("membrane {membrane} lies on a compartment interface and needs the compartment volume (none given)")]
+    MissingCompartments {
+        /// The membrane key.
+        membrane: String,
+    },
+    /// An image-toolkit error (grid mismatch, resampling).
+    #[error(transparent)]
+    Image(#[from] ImageError),
+    /// Writing an export failed.
+    #[error("{path}: {source}")]
+    Io {
+        /// The file.
+        path: String,
+        /// The operating-system error.
+        source: std::io::Error,
+    },
+}
+
+/// Mesh `labels` (ids of `table`; 0 = background) with `options`.
+///
+/// `compartments`, on the same grid, gives each element its compartment id and is needed
+/// for the falx and tentorium. Merges are applied first, then the volume is resampled to
+/// spacing `h` (unless `h` already is its spacing), then meshed by the route of
+/// `options.method`. See the module documentation and [`MeshReport`].
+pub fn build_mesh(
+    labels: &LabelVolume,
+    compartments: Option<&LabelVolume>,
+    table: &StructureTable,
+    options: &MeshOptions,
+) -> Result<(Mesh, MeshReport), MeshError> {
+    match options.method {
+        MeshMethod::Hex => hex::mesh_hex(labels, compartments, table, options),
+    }
+}

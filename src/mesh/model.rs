@@ -1,0 +1,373 @@
+//! The mesh data model: nodes, solid elements, shells, sets, surfaces and material axes.
+//!
+//! Node coordinates are in metres (RAS). Hex8 connectivity follows the VTK
+//! `VTK_HEXAHEDRON` / Abaqus C3D8 order: nodes 0–3 the bottom face counter-clockwise seen
+//! from above (`+ζ`), nodes 4–7 the top face above them, so the reference-cube corners are
+//!
+//! ```text
+//! 0 (0,0,0)  1 (1,0,0)  2 (1,1,0)  3 (0,1,0)  4 (0,0,1)  5 (1,0,1)  6 (1,1,1)  7 (0,1,1)
+//! ```
+//!
+//! and every element is positively oriented (`det J > 0`). Local faces are numbered as the
+//! Abaqus C3D8 faces S1…S6 minus one, with nodes listed counter-clockwise seen from
+//! outside (their right-hand normal points out of the element): see [`HEX8_FACES`].
+
+use serde::Serialize;
+
+/// Reference-cube corner `(ξ, η, ζ) ∈ {0,1}³` of each hex8 node.
+pub const HEX8_CORNERS: [[u8; 3]; 8] = [
+    [0, 0, 0],
+    [1, 0, 0],
+    [1, 1, 0],
+    [0, 1, 0],
+    [0, 0, 1],
+    [1, 0, 1],
+    [1, 1, 1],
+    [0, 1, 1],
+];
+
+/// Local faces of a hex8 (Abaqus S1…S6 = index 0…5), nodes ordered so that the
+/// right-hand normal points outward: 0 `−ζ`, 1 `+ζ`, 2 `−η`, 3 `+ξ`, 4 `+η`, 5 `−ξ`.
+pub const HEX8_FACES: [[usize; 4]; 6] = [
+    [0, 3, 2, 1],
+    [4, 5, 6, 7],
+    [0, 1, 5, 4],
+    [1, 2, 6, 5],
+    [2, 3, 7, 6],
+    [3, 0, 4, 7],
+];
+
+/// For each hex8 corner, its three edge neighbours in the order that makes
+/// `det[e₁ e₂ e₃] > 0` on a positively oriented element (used by the scaled Jacobian).
+pub const HEX8_CORNER_EDGES: [[usize; 3]; 8] = [
+    [1, 3, 4],
+    [2, 0, 5],
+    [3, 1, 6],
+    [0, 2, 7],
+    [7, 5, 0],
+    [4, 6, 1],
+    [5, 7, 2],
+    [6, 4, 3],
+];
+
+/// The 12 edges of a hex8 as node pairs.
+pub const HEX8_EDGES: [[usize; 2]; 12] = [
+    [0, 1],
+    [1, 2],
+    [2, 3],
+    [3, 0],
+    [4, 5],
+    [5, 6],
+    [6, 7],
+    [7, 4],
+    [0, 4],
+    [1, 5],
+    [2, 6],
+    [3, 7],
+];
+
+/// Solid elements, tagged by kind (one kind per mesh).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub enum Solids {
+    /// Trilinear hexahedra, node order of [`HEX8_CORNERS`].
+    Hex8(Vec<[u32; 8]>),
+}
+
+impl Solids {
+    /// Number of solid elements.
+    pub fn len(&self) -> usize {
+        match self {
+            Solids::Hex8(v) => v.len(),
+        }
+    }
+
+    /// Whether there are no solid elements.
+    pub fn is_empty(&self) -> bool {
+        self.len() == 0
+    }
+
+    /// The element kind's name (`"hex8"`).
+    pub fn kind(&self) -> &'static str {
+        match self {
+            Solids::Hex8(_) => "hex8",
+        }
+    }
+
+    /// Node indices of element `e`.
+    pub fn nodes(&self, e: usize) -> &[u32] {
+        match self {
+            Solids::Hex8(v) => &v[e],
+        }
+    }
+}
+
+/// A boundary facet of a solid element: one local face, with its outward geometry.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Facet {
+    /// The solid element the face belongs to.
+    pub element: u32,
+    /// Its local face (see [`HEX8_FACES`]; Abaqus face `S{face+1}`).
+    pub face: u8,
+    /// The face's nodes, counter-clockwise seen from outside the element.
+    pub nodes: [u32; 4],
+    /// Unit normal pointing out of `element`.
+    pub normal: [f64; 3],
+    /// Area, m².
+    pub area: f64,
+}
+
+/// The interface surface between structures `a < b`: facets of the elements of `a`,
+/// normals pointing from `a` into `b`.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct InterfaceSurface {
+    /// The lower structure id.
+    pub a: u8,
+    /// The higher structure id.
+    pub b: u8,
+    /// Facets on the `a` side.
+    pub facets: Vec<Facet>,
+}
+
+/// A quadrilateral membrane (shell) element sharing the solid nodes.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Shell {
+    /// Nodes, ordered so that the right-hand normal points from `element_a` to the other
+    /// side.
+    pub nodes: [u32; 4],
+    /// The membrane's structure id.
+    pub structure: u8,
+    /// The solid element on the rule's `a` side.
+    pub element_a: u32,
+    /// The solid element on the other side; `None` for the exterior of the mesh.
+    pub element_b: Option<u32>,
+}
+
+/// A named list of indices (elements, shells or nodes), ascending.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct NamedSet {
+    /// The set name: a structure key or a user region name.
+    pub name: String,
+    /// Ascending indices.
+    pub ids: Vec<u32>,
+}
+
+/// A finite-element mesh with the sets and surfaces a simulation needs (paper §2.1.5).
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Mesh {
+    /// Node coordinates, m, RAS.
+    pub nodes: Vec<[f64; 3]>,
+    /// Solid elements.
+    pub solids: Solids,
+    /// Structure id of each solid element.
+    pub structure: Vec<u8>,
+    /// Compartment id of each solid element (0 = outside the intracranial space), when a
+    /// compartment volume was given.
+    pub compartment: Option<Vec<u8>>,
+    /// Local material axis 3 (unit vector) of each solid element of a transversely
+    /// isotropic structure; `None` for isotropic ones.
+    pub material_axis: Vec<Option<[f64; 3]>>,
+    /// Membrane shells.
+    pub shells: Vec<Shell>,
+    /// Element sets per structure key (structures with at least one element), by id.
+    pub element_sets: Vec<NamedSet>,
+    /// Shell sets per membrane key (membranes with at least one shell), by id.
+    pub shell_sets: Vec<NamedSet>,
+    /// Node sets per structure key (solids and membranes), by id.
+    pub node_sets: Vec<NamedSet>,
+    /// Node sets of the user regions, in option order.
+    pub region_node_sets: Vec<NamedSet>,
+    /// The exterior surface: every solid face not shared with another solid element.
+    pub exterior: Vec<Facet>,
+    /// Interfaces between structure pairs, ascending `(a, b)`.
+    pub interfaces: Vec<InterfaceSurface>,
+}
+
+impl Mesh {
+    /// Node indices within `region`, ascending.
+    pub fn nodes_in(&self, region: &super::NodeRegion) -> Vec<u32> {
+        self.nodes
+            .iter()
+            .enumerate()
+            .filter(|(_, p)| region.contains(**p))
+            .map(|(i, _)| i as u32)
+            .collect()
+    }
+
+    /// The interface surface between structures `a` and `b` (either order).
+    pub fn interface(&self, a: u8, b: u8) -> Option<&InterfaceSurface> {
+        let (lo, hi) = (a.min(b), a.max(b));
+        self.interfaces.iter().find(|s| s.a == lo && s.b == hi)
+    }
+
+    /// The element set named `name`.
+    pub fn element_set(&self, name: &str) -> Option<&NamedSet> {
+        self.element_sets.iter().find(|s| s.name == name)
+    }
+
+    /// The node set named `name` (structures first, then user regions).
+    pub fn node_set(&self, name: &str) -> Option<&NamedSet> {
+        self.node_sets
+            .iter()
+            .chain(&self.region_node_sets)
+            .find(|s| s.name == name)
+    }
+
+    /// The shell set named `name`.
+    pub fn shell_set(&self, name: &str) -> Option<&NamedSet> {
+        self.shell_sets.iter().find(|s| s.name == name)
+    }
+
+    /// The corner coordinates of hex8 element `e`.
+    pub fn hex_corners(&self, e: usize) -> [[f64; 3]; 8] {
+        let n = self.solids.nodes(e);
+        std::array::from_fn(|c| self.nodes[n[c] as usize])
+    }
+
+    /// Volume of solid element `e`, m³ (see [`hex8_volume`]).
+    pub fn element_volume(&self, e: usize) -> f64 {
+        match &self.solids {
+            Solids::Hex8(_) => hex8_volume(&self.hex_corners(e)),
+        }
+    }
+
+    /// Centre of solid element `e` (mean of its nodes), m.
+    pub fn element_centre(&self, e: usize) -> [f64; 3] {
+        let n = self.solids.nodes(e);
+        let mut c = [0.0; 3];
+        for &i in n {
+            for a in 0..3 {
+                c[a] += self.nodes[i as usize][a];
+            }
+        }
+        c.map(|x| x / n.len() as f64)
+    }
+}
+
+/// Volume (m³) of a trilinear hexahedron with corners `x` (node order [`HEX8_CORNERS`]):
+///
+/// ```text
+/// V = ∫_{[0,1]³} det J(ξ) dξ,   J = ∂x/∂ξ = Σ_c x_c ⊗ ∇N_c(ξ),   N_c = Π_a (ξ_a or 1−ξ_a)
+/// ```
+///
+/// by 2×2×2 Gauss quadrature, exact here because `det J` of a trilinear map has degree ≤ 2
+/// in each `ξ_a`. Negative for an inverted element.
+pub fn hex8_volume(x: &[[f64; 3]; 8]) -> f64 {
+    let g = [0.5 - 0.5 / 3f64.sqrt(), 0.5 + 0.5 / 3f64.sqrt()];
+    let mut v = 0.0;
+    for &z in &g {
+        for &y in &g {
+            for &xi in &g {
+                let q = [xi, y, z];
+                let mut j = [[0.0; 3]; 3]; // j[r][c] = ∂x_r/∂ξ_c
+                for (c, corner) in HEX8_CORNERS.iter().enumerate() {
+                    let f = |a: usize| {
+                        if corner[a] == 1 {
+                            q[a]
+                        } else {
+                            1.0 - q[a]
+                        }
+                    };
+                    let s = |a: usize| if corner[a] == 1 { 1.0 } else { -1.0 };
+                    let dn = [s(0) * f(1) * f(2), f(0) * s(1) * f(2), f(0) * f(1) * s(2)];
+                    for (r, jr) in j.iter_mut().enumerate() {
+                        for (cc, jrc) in jr.iter_mut().enumerate() {
+                            *jrc += x[c][r] * dn[cc];
+                        }
+                    }
+                }
+                v += 0.125 * det3(j[0], j[1], j[2]);
+            }
+        }
+    }
+    v
+}
+
+/// `det` of the 3×3 matrix with rows `a`, `b`, `c` (= `a · (b × c)`).
+#[inline]
+pub(crate) fn det3(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
+    a[0] * (b[1] * c[2] - b[2] * c[1]) - a[1] * (b[0] * c[2] - b[2] * c[0])
+        + a[2] * (b[0] * c[1] - b[1] * c[0])
+}
+
+#[inline]
+pub(crate) fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
+}
+
+#[inline]
+pub(crate) fn cross(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
+    [
+        a[1] * b[2] - a[2] * b[1],
+        a[2] * b[0] - a[0] * b[2],
+        a[0] * b[1] - a[1] * b[0],
+    ]
+}
+
+#[inline]
+pub(crate) fn norm(a: [f64; 3]) -> f64 {
+    (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]).sqrt()
+}
+
+/// Unit normal and area of a planar quad `p0 p1 p2 p3` (counter-clockwise seen from the
+/// normal's side): `n = d₁ × d₂ / |d₁ × d₂|`, `A = |d₁ × d₂| / 2` with the diagonals
+/// `d₁ = p₂ − p₀`, `d₂ = p₃ − p₁` (exact for planar quads; the vector-area for warped ones).
+pub fn quad_normal_area(p: [[f64; 3]; 4]) -> ([f64; 3], f64) {
+    let c = cross(sub(p[2], p[0]), sub(p[3], p[1]));
+    let m = norm(c);
+    if m == 0.0 {
+        return ([0.0; 3], 0.0);
+    }
+    (c.map(|x| x / m), 0.5 * m)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cube(s: f64) -> [[f64; 3]; 8] {
+        HEX8_CORNERS.map(|c| c.map(|x| x as f64 * s))
+    }
+
+    #[test]
+    fn volume_of_cube_sheared_and_tapered_hexes() {
+        assert!((hex8_volume(&cube(2.0)) - 8.0).abs() < 1e-12);
+        // Shear x += 0.7 z: volume unchanged.
+        let sh = cube(1.0).map(|p| [p[0] + 0.7 * p[2], p[1], p[2]]);
+        assert!((hex8_volume(&sh) - 1.0).abs() < 1e-12);
+        // Frustum-like: top face scaled by 1/2 about its centre: a square frustum with
+        // bottom area 1, top area 1/4, height 1 → V = (1 + 1/4 + 1/2)/3 = 7/12.
+        let tp = cube(1.0).map(|p| {
+            if p[2] == 1.0 {
+                [0.25 + 0.5 * p[0], 0.25 + 0.5 * p[1], 1.0]
+            } else {
+                p
+            }
+        });
+        assert!((hex8_volume(&tp) - 7.0 / 12.0).abs() < 1e-12);
+        // Mirrored: negative.
+        let m = cube(1.0).map(|p| [-p[0], p[1], p[2]]);
+        assert!((hex8_volume(&m) + 1.0).abs() < 1e-12);
+    }
+
+    #[test]
+    fn face_tables_point_outward() {
+        let x = cube(1.0);
+        let expect = [
+            [0.0, 0.0, -1.0],
+            [0.0, 0.0, 1.0],
+            [0.0, -1.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [-1.0, 0.0, 0.0],
+        ];
+        for (f, nodes) in HEX8_FACES.iter().enumerate() {
+            let (n, a) = quad_normal_area(nodes.map(|i| x[i]));
+            assert_eq!(n, expect[f], "face {f}");
+            assert!((a - 1.0).abs() < 1e-15);
+        }
+        for (c, e) in HEX8_CORNER_EDGES.iter().enumerate() {
+            let d = det3(sub(x[e[0]], x[c]), sub(x[e[1]], x[c]), sub(x[e[2]], x[c]));
+            assert_eq!(d, 1.0, "corner {c}");
+        }
+    }
+}

@@ -1,0 +1,277 @@
+//! Mesh options: one serde struct shared by the library, the CLI and (later) the FMU.
+//!
+//! All lengths are in **metres**; the CLI converts `"4mm"` once at its edge.
+
+use serde::{Deserialize, Serialize};
+
+use super::MeshError;
+
+/// Default limit of the memory estimate (bytes) above which meshing is refused: 8 GiB.
+pub const DEFAULT_MAX_MEMORY_BYTES: u64 = 8 << 30;
+
+/// The meshing route.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MeshMethod {
+    /// Route 1: one trilinear hexahedron (hex8) per voxel of the label volume resampled
+    /// to spacing `h` (paper §2.1.4, the structured mesh).
+    #[default]
+    Hex,
+}
+
+/// Merge structures before meshing: every label in `from` becomes `to` (e.g. grey and
+/// white matter → one brain, paper Fig. 7). All keys are structure keys of the table.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Merge {
+    /// Structure keys to merge away.
+    pub from: Vec<String>,
+    /// The existing (volume) structure key they become.
+    pub to: String,
+}
+
+/// A user region of space whose nodes form a node set (paper §2.1.5). Metres, RAS.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case", deny_unknown_fields)]
+pub enum NodeRegion {
+    /// Nodes `x` with `|x − centre| ≤ radius`.
+    Sphere {
+        /// Centre, m.
+        centre: [f64; 3],
+        /// Radius, m (> 0).
+        radius: f64,
+    },
+    /// Nodes with `lo_a ≤ x_a ≤ hi_a` on every axis.
+    Box {
+        /// Lower corner, m.
+        lo: [f64; 3],
+        /// Upper corner, m (`hi_a > lo_a`).
+        hi: [f64; 3],
+    },
+}
+
+impl NodeRegion {
+    /// Whether point `p` (m) lies in the region (boundary included).
+    pub fn contains(&self, p: [f64; 3]) -> bool {
+        match self {
+            NodeRegion::Sphere { centre, radius } => {
+                let d2: f64 = (0..3).map(|a| (p[a] - centre[a]).powi(2)).sum();
+                d2 <= radius * radius
+            }
+            NodeRegion::Box { lo, hi } => (0..3).all(|a| lo[a] <= p[a] && p[a] <= hi[a]),
+        }
+    }
+
+    /// An error unless the region is finite and non-degenerate.
+    pub fn validate(&self, name: &str) -> Result<(), MeshError> {
+        let bad = |reason: String| MeshError::InvalidOption {
+            name: format!("node_regions.{name}"),
+            reason,
+        };
+        match self {
+            NodeRegion::Sphere { centre, radius } => {
+                if !centre.iter().all(|x| x.is_finite()) {
+                    return Err(bad(format!("centre {centre:?} is not finite")));
+                }
+                if !(radius.is_finite() && *radius > 0.0) {
+                    return Err(bad(format!("radius must be finite and > 0 m, got {radius}")));
+                }
+            }
+            NodeRegion::Box { lo, hi } => {
+                if !(0..3).all(|a| lo[a].is_finite() && hi[a].is_finite() && lo[a] < hi[a]) {
+                    return Err(bad(format!(
+                        "box needs finite lo < hi on every axis, got lo {lo:?}, hi {hi:?}"
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+/// A named [`NodeRegion`].
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct NamedRegion {
+    /// Node-set name (non-empty, unique among the regions).
+    pub name: String,
+    /// The region.
+    pub region: NodeRegion,
+}
+
+/// Options of [`build_mesh`](super::build_mesh).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MeshOptions {
+    /// Element size `h`, m: the edge of the hexahedra (the resampled voxel spacing).
+    pub element_size: f64,
+    /// Meshing route.
+    #[serde(default)]
+    pub method: MeshMethod,
+    /// Structure merges, applied to the label volume before resampling, in order.
+    #[serde(default)]
+    pub merges: Vec<Merge>,
+    /// Membrane structure keys to generate as shells; `None` = every membrane of the
+    /// table (membranes that need the compartment volume are then skipped, with a warning,
+    /// when none is given; naming one explicitly without compartments is an error).
+    #[serde(default)]
+    pub membranes: Option<Vec<String>>,
+    /// Relative volume change `|V_mesh − V_image| / V_image` above which a structure is
+    /// flagged in the report (also the resampler's rescue threshold). Default 0.2.
+    #[serde(default = "default_tolerance")]
+    pub volume_tolerance: f64,
+    /// Gaussian sigma (m) of the label-aware resampling; `None` = half the larger of the
+    /// old spacing and `h`. When `h` equals the input spacing and this is `None`, the label
+    /// volume is meshed as it is (no resampling, no smoothing).
+    #[serde(default)]
+    pub smoothing_sigma: Option<f64>,
+    /// Rescue structures thinner than `h` in resampling (see
+    /// [`ResampleOptions::preserve_thin`](crate::image::ops::ResampleOptions)); default
+    /// true. The rescue keeps thin sheets (skin, skull tables) as one-element layers, which
+    /// can make their mesh volume larger than the image volume at coarse `h`.
+    #[serde(default = "default_true")]
+    pub preserve_thin: bool,
+    /// Refuse to mesh when the memory estimate exceeds this many bytes (default 8 GiB).
+    #[serde(default = "default_max_memory")]
+    pub max_memory_bytes: u64,
+    /// User node sets (spheres, boxes).
+    #[serde(default)]
+    pub node_regions: Vec<NamedRegion>,
+}
+
+fn default_tolerance() -> f64 {
+    0.2
+}
+
+fn default_true() -> bool {
+    true
+}
+
+fn default_max_memory() -> u64 {
+    DEFAULT_MAX_MEMORY_BYTES
+}
+
+impl MeshOptions {
+    /// Options with element size `h` (m) and every other field at its default.
+    pub fn with_element_size(h: f64) -> Self {
+        Self {
+            element_size: h,
+            method: MeshMethod::Hex,
+            merges: Vec::new(),
+            membranes: None,
+            volume_tolerance: default_tolerance(),
+            smoothing_sigma: None,
+            preserve_thin: true,
+            max_memory_bytes: default_max_memory(),
+            node_regions: Vec::new(),
+        }
+    }
+
+    /// Parse options from JSON (unknown fields are an error); `origin` names the source.
+    pub fn from_json(text: &str, origin: &str) -> Result<Self, MeshError> {
+        serde_json::from_str(text).map_err(|e| MeshError::InvalidOption {
+            name: origin.to_string(),
+            reason: e.to_string(),
+        })
+    }
+
+    /// Check the numeric fields and the regions (structure keys are checked against the
+    /// table by [`build_mesh`](super::build_mesh)).
+    pub fn validate(&self) -> Result<(), MeshError> {
+        let h = self.element_size;
+        if !(h.is_finite() && h > 0.0) {
+            return Err(MeshError::InvalidOption {
+                name: "element_size".into(),
+                reason: format!("must be finite and > 0 m, got {h}"),
+            });
+        }
+        let t = self.volume_tolerance;
+        if !(t.is_finite() && t >= 0.0) {
+            return Err(MeshError::InvalidOption {
+                name: "volume_tolerance".into(),
+                reason: format!("must be a finite fraction ≥ 0, got {t}"),
+            });
+        }
+        if let Some(s) = self.smoothing_sigma {
+            if !(s.is_finite() && s >= 0.0) {
+                return Err(MeshError::InvalidOption {
+                    name: "smoothing_sigma".into(),
+                    reason: format!("must be finite and ≥ 0 m, got {s}"),
+                });
+            }
+        }
+        let mut names = std::collections::HashSet::new();
+        for r in &self.node_regions {
+            if r.name.is_empty() || !names.insert(r.name.as_str()) {
+                return Err(MeshError::InvalidOption {
+                    name: "node_regions".into(),
+                    reason: format!("region name \"{}\" is empty or used twice", r.name),
+                });
+            }
+            r.region.validate(&r.name)?;
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn json_round_trip_and_defaults() {
+        let o = MeshOptions::from_json(
+            r#"{"element_size": 0.004, "method": "hex",
+                "merges": [{"from": ["cerebrum_grey_matter"], "to": "cerebrum_white_matter"}],
+                "node_regions": [{"name": "top", "region": {"sphere": {"centre": [0,0,0.1], "radius": 0.01}}}]}"#,
+            "t",
+        )
+        .unwrap();
+        assert_eq!(o.method, MeshMethod::Hex);
+        assert_eq!(o.volume_tolerance, 0.2);
+        assert_eq!(o.max_memory_bytes, 8 << 30);
+        assert_eq!(o.merges[0].to, "cerebrum_white_matter");
+        let again: MeshOptions = serde_json::from_str(&serde_json::to_string(&o).unwrap()).unwrap();
+        assert_eq!(o, again);
+        let e = MeshOptions::from_json(r#"{"element_size": 0.004, "colour": 1}"#, "opts.json")
+            .unwrap_err();
+        assert!(e.to_string().contains("colour"), "{e}");
+        let e = MeshOptions::from_json(r#"{"element_size": 0.004, "method": "tet"}"#, "o")
+            .unwrap_err();
+        assert!(e.to_string().contains("tet"), "{e}");
+    }
+
+    #[test]
+    fn validation_names_the_field() {
+        for (h, ok) in [(0.004, true), (0.0, false), (-1.0, false), (f64::NAN, false)] {
+            let r = MeshOptions::with_element_size(h).validate();
+            assert_eq!(r.is_ok(), ok, "{h}");
+            if let Err(e) = r {
+                assert!(e.to_string().contains("element_size"), "{e}");
+            }
+        }
+        let mut o = MeshOptions::with_element_size(0.004);
+        o.node_regions.push(NamedRegion {
+            name: "b".into(),
+            region: NodeRegion::Box {
+                lo: [0.0; 3],
+                hi: [1.0, 0.0, 1.0],
+            },
+        });
+        assert!(o.validate().unwrap_err().to_string().contains("node_regions.b"));
+    }
+
+    #[test]
+    fn regions_contain_their_boundary() {
+        let s = NodeRegion::Sphere {
+            centre: [1.0, 0.0, 0.0],
+            radius: 0.5,
+        };
+        assert!(s.contains([1.5, 0.0, 0.0]) && !s.contains([1.51, 0.0, 0.0]));
+        let b = NodeRegion::Box {
+            lo: [0.0; 3],
+            hi: [1.0; 3],
+        };
+        assert!(b.contains([1.0, 0.0, 0.5]) && !b.contains([1.0, -1e-9, 0.5]));
+    }
+}
