@@ -89,7 +89,13 @@ pub fn estimate_memory(
         + BYTES_PER_NODE as f64 * n
         + BYTES_PER_VOXEL as f64 * voxels
         + BYTES_PER_GRID_NODE as f64 * grid_nodes;
-    let c = |x: f64| if x >= u64::MAX as f64 { u64::MAX } else { x as u64 };
+    let c = |x: f64| {
+        if x >= u64::MAX as f64 {
+            u64::MAX
+        } else {
+            x as u64
+        }
+    };
     MemoryEstimate {
         dims: nd.map(c),
         elements: c(e),
@@ -134,7 +140,14 @@ impl Rule {
             RuleKind::Structures { in_a, in_b, star } => {
                 let other_ok = |me: u8, other: Option<u8>| match other {
                     None => *star,
-                    Some(l) => l != me && if *star { !in_a[l as usize] } else { in_b[l as usize] },
+                    Some(l) => {
+                        l != me
+                            && if *star {
+                                !in_a[l as usize]
+                            } else {
+                                in_b[l as usize]
+                            }
+                    }
                 };
                 if in_a[s.label as usize] && other_ok(s.label, o.map(|x| x.label)) {
                     return Some(true);
@@ -160,10 +173,12 @@ impl Rule {
 }
 
 fn volume_id(table: &StructureTable, key: &str, option: &str) -> Result<u8, MeshError> {
-    let s = table.by_key(key).ok_or_else(|| MeshError::UnknownStructure {
-        key: key.to_string(),
-        option: option.to_string(),
-    })?;
+    let s = table
+        .by_key(key)
+        .ok_or_else(|| MeshError::UnknownStructure {
+            key: key.to_string(),
+            option: option.to_string(),
+        })?;
     if s.is_membrane() {
         return Err(MeshError::InvalidOption {
             name: option.to_string(),
@@ -274,8 +289,7 @@ pub(crate) fn mesh_hex(
         merged = labels.map(|&l| lut[l as usize]);
         &merged
     };
-    let identity =
-        opts.smoothing_sigma.is_none() && s.iter().all(|&sa| (sa - h).abs() <= 1e-9 * h);
+    let identity = opts.smoothing_sigma.is_none() && s.iter().all(|&sa| (sa - h).abs() <= 1e-9 * h);
     let (grid, resample) = if identity {
         (src.clone(), None)
     } else {
@@ -467,12 +481,20 @@ fn resolve_membranes(
             });
             v
         }
-        None => table.structures().iter().filter(|s| s.is_membrane()).collect(),
+        None => table
+            .structures()
+            .iter()
+            .filter(|s| s.is_membrane())
+            .collect(),
     };
     let mut rules = Vec::new();
     for s in chosen {
         let option = format!("membrane {}", s.key);
-        let kind = match s.membrane.as_ref().expect("chosen structures are membranes") {
+        let kind = match s
+            .membrane
+            .as_ref()
+            .expect("chosen structures are membranes")
+        {
             MembraneRule::StructureInterface { a, b, .. } => {
                 let mut in_a = [false; 256];
                 let mut in_b = [false; 256];

@@ -34,8 +34,8 @@ pub use options::{
     Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, DEFAULT_MAX_MEMORY_BYTES,
 };
 pub use quality::{
-    hex8_edge_aspect_ratio, hex8_scaled_jacobian, scaled_jacobians, MembraneSummary,
-    MeshReport, QualitySummary, StructureFidelity,
+    hex8_edge_aspect_ratio, hex8_scaled_jacobian, scaled_jacobians, MembraneSummary, MeshReport,
+    QualitySummary, StructureFidelity,
 };
 pub use vtu::write_vtu;
 

@@ -74,7 +74,9 @@ impl NodeRegion {
                     return Err(bad(format!("centre {centre:?} is not finite")));
                 }
                 if !(radius.is_finite() && *radius > 0.0) {
-                    return Err(bad(format!("radius must be finite and > 0 m, got {radius}")));
+                    return Err(bad(format!(
+                        "radius must be finite and > 0 m, got {radius}"
+                    )));
                 }
             }
             NodeRegion::Box { lo, hi } => {
@@ -236,14 +238,19 @@ mod tests {
         let e = MeshOptions::from_json(r#"{"element_size": 0.004, "colour": 1}"#, "opts.json")
             .unwrap_err();
         assert!(e.to_string().contains("colour"), "{e}");
-        let e = MeshOptions::from_json(r#"{"element_size": 0.004, "method": "tet"}"#, "o")
-            .unwrap_err();
+        let e =
+            MeshOptions::from_json(r#"{"element_size": 0.004, "method": "tet"}"#, "o").unwrap_err();
         assert!(e.to_string().contains("tet"), "{e}");
     }
 
     #[test]
     fn validation_names_the_field() {
-        for (h, ok) in [(0.004, true), (0.0, false), (-1.0, false), (f64::NAN, false)] {
+        for (h, ok) in [
+            (0.004, true),
+            (0.0, false),
+            (-1.0, false),
+            (f64::NAN, false),
+        ] {
             let r = MeshOptions::with_element_size(h).validate();
             assert_eq!(r.is_ok(), ok, "{h}");
             if let Err(e) = r {
@@ -258,7 +265,11 @@ mod tests {
                 hi: [1.0, 0.0, 1.0],
             },
         });
-        assert!(o.validate().unwrap_err().to_string().contains("node_regions.b"));
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("node_regions.b"));
     }
 
     #[test]

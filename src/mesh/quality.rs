@@ -193,10 +193,26 @@ impl std::fmt::Display for MeshReport {
         writeln!(f, "{:<28}{:>14}", "No. of elements", q.elements)?;
         writeln!(f, "{:<28}{:>14}", "No. of nodes", q.nodes)?;
         writeln!(f, "{:<28}{:>14}", "No. of shells", q.shells)?;
-        writeln!(f, "{:<28}{:>14.4}", "Av. aspect ratio", q.avg_edge_aspect_ratio)?;
-        writeln!(f, "{:<28}{:>14.4}", "Max. aspect ratio", q.max_edge_aspect_ratio)?;
-        writeln!(f, "{:<28}{:>14.4}", "Av. scaled Jacobian", q.avg_scaled_jacobian)?;
-        writeln!(f, "{:<28}{:>14.4}", "Min. scaled Jacobian", q.min_scaled_jacobian)?;
+        writeln!(
+            f,
+            "{:<28}{:>14.4}",
+            "Av. aspect ratio", q.avg_edge_aspect_ratio
+        )?;
+        writeln!(
+            f,
+            "{:<28}{:>14.4}",
+            "Max. aspect ratio", q.max_edge_aspect_ratio
+        )?;
+        writeln!(
+            f,
+            "{:<28}{:>14.4}",
+            "Av. scaled Jacobian", q.avg_scaled_jacobian
+        )?;
+        writeln!(
+            f,
+            "{:<28}{:>14.4}",
+            "Min. scaled Jacobian", q.min_scaled_jacobian
+        )?;
         write!(f, "scaled Jacobian histogram  ")?;
         let mut lo = "-inf".to_string();
         for (b, &n) in q.jacobian_histogram.iter().enumerate() {
