@@ -48,8 +48,8 @@ fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
 fn facet_centre(m: &Mesh, nodes: [u32; 4]) -> [f64; 3] {
     let mut c = [0.0; 3];
     for n in nodes {
-        for a in 0..3 {
-            c[a] += 0.25 * m.nodes[n as usize][a];
+        for (ca, xa) in c.iter_mut().zip(m.nodes[n as usize]) {
+            *ca += 0.25 * xa;
         }
     }
     c
@@ -152,7 +152,7 @@ fn mirrored_and_rotated_affines_give_positive_elements_and_outward_normals() {
             assert!((hex8_scaled_jacobian(&m.hex_corners(e)) - 1.0).abs() < 1e-12);
         }
         assert!(rep.quality.min_scaled_jacobian > 1.0 - 1e-12);
-        assert_eq!(m.exterior.len(), 2 * (6 + 6 + 4) - 0);
+        assert_eq!(m.exterior.len(), 2 * (4 + 6 + 6), "x, y and z faces");
         assert_outward(&m);
         // Interface normals point from the element of a into its b neighbour.
         for f in &m.interface(a, b).unwrap().facets {

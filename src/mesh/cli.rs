@@ -130,10 +130,7 @@ pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
     let (labels, comp) = match &args.labels {
         Some(p) => (
             read_labels(p)?,
-            args.compartments
-                .as_ref()
-                .map(|c| read_labels(c))
-                .transpose()?,
+            args.compartments.as_ref().map(read_labels).transpose()?,
         ),
         None => {
             let (l, c) = default_head()?;

@@ -235,8 +235,8 @@ impl Mesh {
         let n = self.solids.nodes(e);
         let mut c = [0.0; 3];
         for &i in n {
-            for a in 0..3 {
-                c[a] += self.nodes[i as usize][a];
+            for (ca, xa) in c.iter_mut().zip(self.nodes[i as usize]) {
+                *ca += xa;
             }
         }
         c.map(|x| x / n.len() as f64)

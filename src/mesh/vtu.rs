@@ -52,8 +52,14 @@ pub fn base64_encode(bytes: &[u8], out: &mut String) {
 
 /// One binary `DataArray` element.
 fn array(out: &mut String, ty: &str, name: &str, comps: usize, payload: &[u8]) {
+    // Scalars carry no NumberOfComponents (readers then give flat arrays).
+    let nc = if comps == 1 {
+        String::new()
+    } else {
+        format!(" NumberOfComponents=\"{comps}\"")
+    };
     out.push_str(&format!(
-        "        <DataArray type=\"{ty}\" Name=\"{name}\" NumberOfComponents=\"{comps}\" format=\"binary\">\n          "
+        "        <DataArray type=\"{ty}\" Name=\"{name}\"{nc} format=\"binary\">\n          "
     ));
     let mut buf = Vec::with_capacity(8 + payload.len());
     buf.extend_from_slice(&(payload.len() as u64).to_le_bytes());
