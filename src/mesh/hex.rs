@@ -55,6 +55,9 @@ pub const BYTES_PER_NODE: u64 = 24;
 pub const BYTES_PER_VOXEL: u64 = 14;
 /// Bytes per grid node: the node map (4).
 pub const BYTES_PER_GRID_NODE: u64 = 4;
+/// Bytes per input voxel: the merged copy (1), the resampler's smoothed indicator and
+/// Gaussian line scratch on the input grid (15).
+pub const BYTES_PER_INPUT_VOXEL: u64 = 16;
 
 /// The estimate made before meshing.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -65,8 +68,8 @@ pub struct MemoryEstimate {
     pub elements: u64,
     /// Estimated nodes: `min(grid nodes, 2 × elements)`.
     pub nodes: u64,
-    /// Estimated bytes:
-    /// `78 E + 24 N + 14 voxels + 4 grid nodes` (see the `BYTES_PER_*` constants).
+    /// Estimated bytes: `78 E + 24 N + 14 target voxels + 4 grid nodes + 16 input voxels`
+    /// (see the `BYTES_PER_*` constants).
     pub bytes: u64,
 }
 
@@ -88,7 +91,8 @@ pub fn estimate_memory(
     let bytes = BYTES_PER_ELEMENT as f64 * e
         + BYTES_PER_NODE as f64 * n
         + BYTES_PER_VOXEL as f64 * voxels
-        + BYTES_PER_GRID_NODE as f64 * grid_nodes;
+        + BYTES_PER_GRID_NODE as f64 * grid_nodes
+        + BYTES_PER_INPUT_VOXEL as f64 * total;
     let c = |x: f64| {
         if x >= u64::MAX as f64 {
             u64::MAX
@@ -926,4 +930,33 @@ fn material_axes(
         }
     }
     axes
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn memory_estimate_by_hand() {
+        // 4³ voxels of 1 mm, all foreground, h = 1 mm: 64 elements, 125 grid nodes.
+        let e = estimate_memory([4; 3], [1e-3; 3], 64, 1e-3);
+        assert_eq!((e.dims, e.elements, e.nodes), ([4; 3], 64, 125));
+        assert_eq!(e.bytes, 78 * 64 + 24 * 125 + 14 * 64 + 4 * 125 + 16 * 64);
+        // Half foreground at h = 2 mm: 2³ target voxels, 4 elements, 8 nodes (2 E).
+        let e = estimate_memory([4; 3], [1e-3; 3], 32, 2e-3);
+        assert_eq!((e.dims, e.elements, e.nodes), ([2; 3], 4, 8));
+        // Absurd sizes saturate instead of overflowing.
+        let e = estimate_memory([200; 3], [1e-3; 3], 1, 1e-12);
+        assert_eq!(e.dims, [200_000_000_000; 3]);
+        assert_eq!(e.bytes, u64::MAX);
+    }
+
+    #[test]
+    fn voxel_directions_map_to_local_faces() {
+        // Unflipped: −z → S1 (0), +z → S2 (1), −y → S3 (2), +x → S4 (3), +y → S5 (4),
+        // −x → S6 (5).
+        assert_eq!(dir_faces(&corner_offsets(false)), [[5, 3], [2, 4], [0, 1]]);
+        // Flipped (ξ ↔ η): the x and y roles swap.
+        assert_eq!(dir_faces(&corner_offsets(true)), [[2, 4], [5, 3], [0, 1]]);
+    }
 }

@@ -190,6 +190,15 @@ impl std::fmt::Display for MeshReport {
             self.grid_dims,
             self.memory_estimate_bytes as f64 / (1u64 << 20) as f64
         )?;
+        match &self.resample {
+            Some(r) => writeln!(
+                f,
+                "label volume resampled label-aware, sigma {:.3} mm; {} structures rescued as thin",
+                r.sigma_m * 1e3,
+                r.labels.iter().filter(|c| c.rescued).count()
+            )?,
+            None => writeln!(f, "label volume meshed on its own grid (h = voxel size)")?,
+        }
         writeln!(f, "{:<28}{:>14}", "No. of elements", q.elements)?;
         writeln!(f, "{:<28}{:>14}", "No. of nodes", q.nodes)?;
         writeln!(f, "{:<28}{:>14}", "No. of shells", q.shells)?;

@@ -1,0 +1,100 @@
+//! Benchmark: Route 1 (voxel hexahedra) on the embedded default head at h = 2, 3, 4, 6 mm.
+//!
+//! `cargo bench --bench mesh`. Prints, per element size: elements, nodes, shells, wall time
+//! of `build_mesh` (median of 3; resampling, meshing, sets, axes and report included,
+//! loading the head excluded; `resample_s` is the label resampling alone), peak resident memory of the run (Linux `VmHWM`, reset
+//! before each size), the quality summary and the structures flagged by the report.
+
+use std::time::Instant;
+
+use headmodel::anatomy::{default_head, StructureTable};
+use headmodel::image::ops::{resample_labels, ResampleOptions};
+use headmodel::mesh::{build_mesh, MeshOptions};
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    v[v.len() / 2]
+}
+
+/// Peak resident set size in MiB since the last reset (Linux only; NaN elsewhere).
+fn peak_mib() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("VmHWM:"))
+                .and_then(|l| l.split_whitespace().nth(1)?.parse::<f64>().ok())
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+fn main() {
+    let (labels, comp) = default_head().expect("embedded default head");
+    let table = StructureTable::default_table();
+    println!(
+        "default head {:?} voxels; threads {}",
+        labels.dims(),
+        rayon::current_num_threads()
+    );
+    println!(
+        "{:>5} {:>10} {:>10} {:>8} {:>9} {:>10} {:>9} {:>8} {:>8} {:>8} {:>8}  flagged",
+        "h_mm",
+        "elements",
+        "nodes",
+        "shells",
+        "time_s",
+        "resample_s",
+        "peak_MiB",
+        "minSJ",
+        "avgSJ",
+        "avgAR",
+        "maxAR"
+    );
+    for h_mm in [2.0, 3.0, 4.0, 6.0] {
+        let opts = MeshOptions::with_element_size(h_mm * 1e-3);
+        let _ = std::fs::write("/proc/self/clear_refs", "5");
+        let mut times = Vec::new();
+        let mut last = None;
+        for _ in 0..3 {
+            let t = Instant::now();
+            let r = build_mesh(&labels, Some(&comp), &table, &opts).expect("mesh");
+            times.push(t.elapsed().as_secs_f64());
+            last = Some(r);
+        }
+        let peak = peak_mib();
+        // The resampling share of the time (labels only, as build_mesh does it).
+        let ro = ResampleOptions {
+            sigma_m: None,
+            preserve_thin: true,
+            tolerance: opts.volume_tolerance,
+        };
+        let mut rs = Vec::new();
+        for _ in 0..3 {
+            let t = Instant::now();
+            let _ = resample_labels(&labels, [h_mm * 1e-3; 3], &ro).expect("resample");
+            rs.push(t.elapsed().as_secs_f64());
+        }
+        let (_, rep) = last.expect("three runs");
+        let q = &rep.quality;
+        let flagged: Vec<String> = rep
+            .flagged()
+            .iter()
+            .map(|s| format!("{} {:+.0}%", s.key, s.difference_percent))
+            .collect();
+        println!(
+            "{:>5.1} {:>10} {:>10} {:>8} {:>9.3} {:>10.3} {:>9.0} {:>8.4} {:>8.4} {:>8.4} {:>8.4}  {}",
+            h_mm,
+            q.elements,
+            q.nodes,
+            q.shells,
+            median(times),
+            median(rs),
+            peak,
+            q.min_scaled_jacobian,
+            q.avg_scaled_jacobian,
+            q.avg_edge_aspect_ratio,
+            q.max_edge_aspect_ratio,
+            flagged.join(", ")
+        );
+    }
+}
