@@ -435,6 +435,9 @@ fn bad_input_gives_named_errors() {
         let e = err(&opts(h));
         assert!(e.contains("element_size"), "{h}: {e}");
     }
+    // Larger than the 4 mm volume.
+    let e = err(&opts(5.0 * MM));
+    assert!(e.contains("element_size") && e.contains("extent"), "{e}");
     let empty = vol([4, 4, 4], [0.0; 3], |_, _, _| 0);
     let e = build_mesh(&empty, None, &t, &opts(MM)).unwrap_err();
     assert!(matches!(e, MeshError::Empty(_)), "{e}");

@@ -222,6 +222,21 @@ pub(crate) fn mesh_hex(
             }
         }
     }
+    // An element larger than the whole volume meshes nothing useful, and the resampler's
+    // cost grows with its sigma (h/2): refuse it.
+    let extent = (0..3)
+        .map(|a| labels.dims()[a] as f64 * labels.spacing()[a])
+        .fold(0.0, f64::max);
+    if h > extent {
+        return Err(MeshError::InvalidOption {
+            name: "element_size".into(),
+            reason: format!(
+                "{} mm exceeds the label volume's largest extent, {} mm",
+                h * 1e3,
+                extent * 1e3
+            ),
+        });
+    }
     let mut hist = [0usize; 256];
     for &l in labels.data() {
         hist[l as usize] += 1;
