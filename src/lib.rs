@@ -11,4 +11,5 @@
 pub mod anatomy;
 pub mod image;
 pub mod material;
+pub mod mesh;
 pub mod plot;
