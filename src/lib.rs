@@ -12,3 +12,4 @@ pub mod anatomy;
 pub mod image;
 pub mod material;
 pub mod plot;
+pub mod solver;

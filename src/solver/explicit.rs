@@ -1,0 +1,1069 @@
+//! The explicit central-difference solver on plain arrays: mesh, model set-up, state,
+//! scratch buffers, element loops and the time step.
+//!
+//! **Kinematics.** Total-Lagrangian deformation gradient from the reference mean gradients
+//! B0_I (1/m): F = I + Σ_I u_I ⊗ B0_I; forces in the current configuration (updated
+//! gradients): f^int_I = V σ b_I = σ ∂V/∂x_I (N), σ the Cauchy stress of the material at F,
+//! V and b_I = (1/V) ∂V/∂x_I of the current element. The velocity gradient passed to the
+//! material is L = Σ_I v_I ⊗ b_I with the last half-step velocities.
+//!
+//! **Tet4 average nodal pressure** (Bonet & Burton 1998; LS-DYNA ELFORM 13): every
+//! (node, material) pair is a *slot* with the volumes V_s = Σ_e V_e/4 and V0_s = Σ_e V0_e/4
+//! over the tetrahedra of that material only (so pressure is not smeared across
+//! interfaces between materials), and J_s = V_s / V0_s. An element's averaged volume ratio is
+//! J̄ = (1 − α) (1/4) Σ_corners J_s + α J_e, α the anti-checkerboard blend. The material is
+//! evaluated at the F-bar gradient F̄ = (J̄/J_e)^{1/3} F, which keeps the isochoric part of F
+//! and has det F̄ = J̄: its pressure is p(J̄) and its deviatoric Cauchy stress is
+//! (J_e/J̄) times the element's own. At small strain this is exactly Bonet–Burton
+//! (element pressure = mean of the nodal pressures K(J_s − 1)), an energy-consistent scheme
+//! with one volumetric constraint per node instead of per element: no volumetric locking.
+//! α = 0 is pure nodal averaging.
+//!
+//! **Mass and time step.** Row-sum lumped mass m_I = Σ_e ρ_e V0_e / n_e (kg). Element stable
+//! step Δt_e = L_e / c_e (s), c = sqrt((K + 4G/3)/ρ) from the material, L the characteristic
+//! length ([`hex8::characteristic_length`], [`tet4::characteristic_length`]); Δt = safety ·
+//! min_e Δt_e unless given.
+//!
+//! **Central difference (leapfrog).** With v^{n−1/2} stored:
+//! a^n = (f^ext,n − f^int,n)/m, v^{n+1/2} = v^{n−1/2} + Δt a^n (Δt/2 on the first step, from
+//! v^0), prescribed velocities overwrite their components, u^{n+1} = u^n + Δt v^{n+1/2};
+//! t_n = t0 + n Δt from the integer counter n.
+//!
+//! **Energies** (J). Kinetic K^{n+1/2} = ½ Σ m |v^{n+1/2}|²; internal work
+//! W_int += Δt_v v̄ · f^int,n and external work W_ext += Δt_v v̄ · (f^ext,n + r^n), v̄ the mean
+//! of the two half-step velocities, r the reaction at prescribed components; then
+//! K − K^0 = W_ext − W_int holds exactly (to round-off) for the leapfrog update, and the
+//! balance error (%) measures round-off and constraint handling. The hourglass energy is the
+//! stored ½ k Σ q² of the hexahedra (part of W_int). W_int includes the work of viscous
+//! (Prony) stresses.
+//!
+//! **Parallel, deterministic.** Element loops run with rayon over fixed chunks, each element
+//! writing its own block of nodal forces; nodal forces are then gathered in a fixed order
+//! (node → its element corners in mesh order), and energy sums are serial over nodes. The
+//! result is bit-identical for any number of threads; run inside `ThreadPool::install` to
+//! choose the pool. No allocation happens in [`Model::step`].
+//!
+//! **Checks.** Every `check_interval` steps (and at the end of [`Model::run`]) the solver
+//! returns the first inverted element (J ≤ 0 at any step since the start), the first element
+//! with non-finite forces, or the first node with a non-finite displacement or velocity, as
+//! a typed [`SolverError`] with the element index and the time. The state then holds what
+//! the failing step produced.
+
+use nalgebra::Matrix3;
+use rayon::prelude::*;
+use serde::{Deserialize, Serialize};
+
+use super::error::{invalid, ElementKind, SolverError};
+use super::{hex8, tet4};
+use crate::material::{PointState, Solid, SolidMaterial, StepFactors};
+
+/// Elements per parallel work item.
+const CHUNK: usize = 256;
+/// Nodes per parallel work item.
+const NODE_CHUNK: usize = 2048;
+
+/// A mesh on plain arrays (SI units).
+#[derive(Debug, Clone, Default, PartialEq)]
+pub struct Mesh {
+    /// Reference node coordinates (m).
+    pub nodes: Vec<[f64; 3]>,
+    /// Hexahedra, VTK / Abaqus C3D8 node order (see [`hex8`]).
+    pub hex: Vec<[u32; 8]>,
+    /// Material index of each hexahedron into the material slice.
+    pub hex_material: Vec<u32>,
+    /// Tetrahedra, VTK / Abaqus C3D4 node order (see [`tet4`]).
+    pub tet: Vec<[u32; 4]>,
+    /// Material index of each tetrahedron.
+    pub tet_material: Vec<u32>,
+}
+
+/// How tetrahedra treat the volumetric response.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum TetFormulation {
+    /// Plain constant-strain tetrahedron (locks for near-incompressible materials).
+    Plain,
+    /// Average nodal pressure per material with blend α ∈ [0, 1] of the element's own J
+    /// (module doc).
+    AverageNodalPressure {
+        /// Blend factor α (0: pure nodal average).
+        alpha: f64,
+    },
+}
+
+/// A node set whose selected velocity components are prescribed (m/s); zero velocity is a
+/// fixed support. The first-step velocity update already applies them.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VelocityConstraint {
+    /// Node indices.
+    pub nodes: Vec<u32>,
+    /// Which components (x, y, z) are prescribed.
+    pub dofs: [bool; 3],
+    /// Prescribed velocity (m/s) of the selected components.
+    pub velocity: [f64; 3],
+}
+
+impl VelocityConstraint {
+    /// All three components of `nodes` fixed (zero velocity).
+    pub fn fixed(nodes: Vec<u32>) -> Self {
+        Self {
+            nodes,
+            dofs: [true; 3],
+            velocity: [0.0; 3],
+        }
+    }
+}
+
+/// Solver parameters.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SolverConfig {
+    /// Time step Δt (s); `None`: `safety` × the stable step of the reference mesh.
+    pub dt: Option<f64>,
+    /// Safety factor on the stable step, in (0, 1] (default 0.9).
+    pub safety: f64,
+    /// Hexahedron hourglass coefficient κ ≥ 0 (default [`hex8::DEFAULT_HOURGLASS`]).
+    pub hourglass: f64,
+    /// Tetrahedron formulation (default: average nodal pressure, α = 0).
+    pub tet: TetFormulation,
+    /// Steps between health checks, ≥ 1 (default 100).
+    pub check_interval: u64,
+    /// Start time t0 (s).
+    pub t0: f64,
+    /// Prescribed-velocity node sets (a later set overrides an earlier one on shared
+    /// components).
+    pub constraints: Vec<VelocityConstraint>,
+}
+
+impl Default for SolverConfig {
+    fn default() -> Self {
+        Self {
+            dt: None,
+            safety: 0.9,
+            hourglass: hex8::DEFAULT_HOURGLASS,
+            tet: TetFormulation::AverageNodalPressure { alpha: 0.0 },
+            check_interval: 100,
+            t0: 0.0,
+            constraints: Vec::new(),
+        }
+    }
+}
+
+/// Energy account (J); see the module doc.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct Energies {
+    /// Kinetic energy at the last half step, ½ Σ m |v|².
+    pub kinetic: f64,
+    /// Kinetic energy of the initial velocities.
+    pub initial_kinetic: f64,
+    /// Work of the internal forces (strain energy + viscous dissipation + hourglass).
+    pub internal: f64,
+    /// Stored hourglass energy ½ Σ k q² at the last force evaluation.
+    pub hourglass: f64,
+    /// Work of the external forces and of the reactions at prescribed velocities.
+    pub external: f64,
+}
+
+impl Energies {
+    /// Energy balance error 100 |K + W_int − W_ext − K0| / max(K, |W_int|, |W_ext|, K0) (%);
+    /// 0 when nothing moved.
+    pub fn balance_error_percent(&self) -> f64 {
+        let e = self.kinetic + self.internal - self.external - self.initial_kinetic;
+        let s = self
+            .kinetic
+            .max(self.internal.abs())
+            .max(self.external.abs())
+            .max(self.initial_kinetic);
+        if s > 0.0 {
+            100.0 * e.abs() / s
+        } else {
+            0.0
+        }
+    }
+}
+
+/// Everything a run needs to continue bit-identically (serde): counters, nodal fields,
+/// material point states and the energy account.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SolverState {
+    /// Start time t0 (s).
+    pub t0: f64,
+    /// Time step Δt (s).
+    pub dt: f64,
+    /// Completed steps n; the displacement is at t_n = t0 + n Δt.
+    pub step: u64,
+    /// Nodal displacement u = x − X at t_n (m).
+    pub displacement: Vec<[f64; 3]>,
+    /// Nodal velocity (m/s): v^0 at t0 before the first step (set it for an initial
+    /// velocity), v^{n−1/2} after step n ≥ 1.
+    pub velocity: Vec<[f64; 3]>,
+    /// Material state of each hexahedron (one integration point).
+    pub hex_points: Vec<PointState>,
+    /// Material state of each tetrahedron.
+    pub tet_points: Vec<PointState>,
+    /// Energy account.
+    pub energies: Energies,
+}
+
+impl SolverState {
+    /// Time t_n = t0 + n Δt (s) of the displacement.
+    pub fn time(&self) -> f64 {
+        self.t0 + self.step as f64 * self.dt
+    }
+}
+
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct Fail {
+    step: u64,
+    jacobian: f64,
+    inverted: bool,
+}
+
+const NO_FAIL: Fail = Fail {
+    step: u64::MAX,
+    jacobian: 1.0,
+    inverted: false,
+};
+
+/// Buffers reused by every step (allocated once by [`Model::scratch`]; not part of the state).
+#[derive(Debug, Clone)]
+pub struct Scratch {
+    elem_force: Vec<[f64; 3]>,
+    internal: Vec<[f64; 3]>,
+    external: Vec<[f64; 3]>,
+    hex_hourglass: Vec<f64>,
+    fail: Vec<Fail>,
+    tet_volume: Vec<f64>,
+    slot_volume: Vec<f64>,
+    node_energy: Vec<[f64; 3]>,
+}
+
+impl Scratch {
+    /// External nodal forces (N) used by the next [`Model::step`]; [`Model::run`] zeroes
+    /// them and lets its load callback fill them every step.
+    pub fn external_mut(&mut self) -> &mut [[f64; 3]] {
+        &mut self.external
+    }
+    /// Internal nodal forces f^int (N) of the last force evaluation.
+    pub fn internal(&self) -> &[[f64; 3]] {
+        &self.internal
+    }
+    /// Stored hourglass energy ½ k Σ q² (J) of each hexahedron at the last evaluation.
+    pub fn hex_hourglass_energy(&self) -> &[f64] {
+        &self.hex_hourglass
+    }
+}
+
+/// A set-up model: mesh, materials, reference geometry, masses, assembly tables.
+#[derive(Debug, Clone)]
+pub struct Model {
+    mesh: Mesh,
+    materials: Vec<Solid>,
+    config: SolverConfig,
+    dt: f64,
+    step_factors: Vec<StepFactors>,
+    young: Vec<f64>,
+    wave_speed: Vec<f64>,
+    mass: Vec<f64>,
+    hex_b0: Vec<[[f64; 3]; 8]>,
+    hex_v0: Vec<f64>,
+    tet_b0: Vec<[[f64; 3]; 4]>,
+    tet_v0: Vec<f64>,
+    gather_ptr: Vec<u32>,
+    gather_idx: Vec<u32>,
+    tet_slot: Vec<[u32; 4]>,
+    slot_ptr: Vec<u32>,
+    slot_tet: Vec<u32>,
+    slot_v0: Vec<f64>,
+    bc_mask: Vec<u8>,
+    bc_velocity: Vec<[f64; 3]>,
+}
+
+#[inline]
+fn gather<const N: usize>(conn: &[u32; N], a: &[[f64; 3]]) -> [[f64; 3]; N] {
+    std::array::from_fn(|i| a[conn[i] as usize])
+}
+
+#[inline]
+fn grad<const N: usize>(u: &[[f64; 3]; N], b: &[[f64; 3]; N]) -> Matrix3<f64> {
+    let mut m = Matrix3::zeros();
+    for i in 0..N {
+        for r in 0..3 {
+            for c in 0..3 {
+                m[(r, c)] += u[i][r] * b[i][c];
+            }
+        }
+    }
+    m
+}
+
+#[inline]
+fn stress_forces<const N: usize>(s: &Matrix3<f64>, d: &[[f64; 3]; N], out: &mut [[f64; 3]]) {
+    for i in 0..N {
+        for r in 0..3 {
+            out[i][r] = s[(r, 0)] * d[i][0] + s[(r, 1)] * d[i][1] + s[(r, 2)] * d[i][2];
+        }
+    }
+}
+
+fn finite_block(f: &[[f64; 3]]) -> bool {
+    f.iter().all(|v| v.iter().all(|c| c.is_finite()))
+}
+
+impl Model {
+    /// Validates the mesh, materials and configuration and precomputes the reference
+    /// geometry (B0, V0), the lumped masses, the assembly tables and the time step. Errors
+    /// name the element, node or parameter (e.g. a node index out of range, a reference
+    /// volume ≤ 0, a node in no element, Δt above the stable step).
+    pub fn new(
+        mesh: Mesh,
+        materials: Vec<Solid>,
+        config: SolverConfig,
+    ) -> Result<Self, SolverError> {
+        let nn = mesh.nodes.len();
+        for (i, x) in mesh.nodes.iter().enumerate() {
+            if !x.iter().all(|c| c.is_finite()) {
+                return Err(invalid(
+                    format!("node {i}"),
+                    format!("coordinates {x:?} are not finite"),
+                ));
+            }
+        }
+        if mesh.hex_material.len() != mesh.hex.len() {
+            return Err(invalid(
+                "mesh.hex_material",
+                format!(
+                    "has {} entries for {} hexahedra",
+                    mesh.hex_material.len(),
+                    mesh.hex.len()
+                ),
+            ));
+        }
+        if mesh.tet_material.len() != mesh.tet.len() {
+            return Err(invalid(
+                "mesh.tet_material",
+                format!(
+                    "has {} entries for {} tetrahedra",
+                    mesh.tet_material.len(),
+                    mesh.tet.len()
+                ),
+            ));
+        }
+        if !(config.safety > 0.0 && config.safety <= 1.0) {
+            return Err(invalid(
+                "config.safety",
+                format!("{} is not in (0, 1]", config.safety),
+            ));
+        }
+        if !(config.hourglass >= 0.0 && config.hourglass.is_finite()) {
+            return Err(invalid(
+                "config.hourglass",
+                format!("{} must be finite and ≥ 0", config.hourglass),
+            ));
+        }
+        if let TetFormulation::AverageNodalPressure { alpha } = config.tet {
+            if !(0.0..=1.0).contains(&alpha) {
+                return Err(invalid(
+                    "config.tet.alpha",
+                    format!("{alpha} is not in [0, 1]"),
+                ));
+            }
+        }
+        if config.check_interval == 0 {
+            return Err(invalid("config.check_interval", "must be ≥ 1"));
+        }
+        if !config.t0.is_finite() {
+            return Err(invalid("config.t0", format!("{} is not finite", config.t0)));
+        }
+        let nm = materials.len();
+        let check_conn =
+            |kind: &str, e: usize, conn: &[u32], mat: u32| -> Result<(), SolverError> {
+                for (c, &n) in conn.iter().enumerate() {
+                    if n as usize >= nn {
+                        return Err(invalid(
+                            format!("{kind} {e} node {c}"),
+                            format!("index {n} out of range ({nn} nodes)"),
+                        ));
+                    }
+                }
+                if mat as usize >= nm {
+                    return Err(invalid(
+                        format!("{kind} {e} material"),
+                        format!("index {mat} out of range ({nm} materials)"),
+                    ));
+                }
+                Ok(())
+            };
+        let mut mass = vec![0.0; nn];
+        let mut hex_b0 = Vec::with_capacity(mesh.hex.len());
+        let mut hex_v0 = Vec::with_capacity(mesh.hex.len());
+        for (e, conn) in mesh.hex.iter().enumerate() {
+            check_conn("hex", e, conn, mesh.hex_material[e])?;
+            let x = gather(conn, &mesh.nodes);
+            let (d, v) = hex8::volume_derivatives(&x);
+            if !(v > 0.0) {
+                return Err(invalid(
+                    format!("hex {e}"),
+                    format!("reference volume {v} m³ ≤ 0 (node order must be VTK/C3D8)"),
+                ));
+            }
+            hex_b0.push(d.map(|di| di.map(|c| c / v)));
+            hex_v0.push(v);
+            let m = materials[mesh.hex_material[e] as usize].density() * v / 8.0;
+            for &n in conn {
+                mass[n as usize] += m;
+            }
+        }
+        let mut tet_b0 = Vec::with_capacity(mesh.tet.len());
+        let mut tet_v0 = Vec::with_capacity(mesh.tet.len());
+        for (e, conn) in mesh.tet.iter().enumerate() {
+            check_conn("tet", e, conn, mesh.tet_material[e])?;
+            let x = gather(conn, &mesh.nodes);
+            let (d, v) = tet4::volume_derivatives(&x);
+            if !(v > 0.0) {
+                return Err(invalid(
+                    format!("tet {e}"),
+                    format!("reference volume {v} m³ ≤ 0 (node order must be VTK/C3D4)"),
+                ));
+            }
+            tet_b0.push(d.map(|di| di.map(|c| c / v)));
+            tet_v0.push(v);
+            let m = materials[mesh.tet_material[e] as usize].density() * v / 4.0;
+            for &n in conn {
+                mass[n as usize] += m;
+            }
+        }
+        if let Some(n) = mass.iter().position(|&m| !(m > 0.0)) {
+            return Err(invalid(
+                format!("node {n}"),
+                "belongs to no element (zero mass)",
+            ));
+        }
+        // Gather table: node → entries of the element force buffer, in mesh order.
+        let nh = mesh.hex.len();
+        let mut count = vec![0u32; nn + 1];
+        for conn in &mesh.hex {
+            for &n in conn {
+                count[n as usize + 1] += 1;
+            }
+        }
+        for conn in &mesh.tet {
+            for &n in conn {
+                count[n as usize + 1] += 1;
+            }
+        }
+        for i in 0..nn {
+            count[i + 1] += count[i];
+        }
+        let gather_ptr = count.clone();
+        let mut fill = count;
+        let mut gather_idx = vec![0u32; gather_ptr[nn] as usize];
+        for (e, conn) in mesh.hex.iter().enumerate() {
+            for (c, &n) in conn.iter().enumerate() {
+                gather_idx[fill[n as usize] as usize] = (8 * e + c) as u32;
+                fill[n as usize] += 1;
+            }
+        }
+        for (e, conn) in mesh.tet.iter().enumerate() {
+            for (c, &n) in conn.iter().enumerate() {
+                gather_idx[fill[n as usize] as usize] = (8 * nh + 4 * e + c) as u32;
+                fill[n as usize] += 1;
+            }
+        }
+        // ANP slots: one per (node, material) pair used by tetrahedra.
+        let mut corners: Vec<(u32, u32, u32)> = Vec::with_capacity(4 * mesh.tet.len());
+        for (e, conn) in mesh.tet.iter().enumerate() {
+            for &n in conn {
+                corners.push((n, mesh.tet_material[e], e as u32));
+            }
+        }
+        corners.sort_unstable();
+        let mut tet_slot = vec![[0u32; 4]; mesh.tet.len()];
+        let mut slot_ptr = vec![0u32];
+        let mut slot_tet = Vec::with_capacity(corners.len());
+        let mut slot_v0 = Vec::new();
+        let mut i = 0;
+        while i < corners.len() {
+            let (n, m, _) = corners[i];
+            let s = slot_v0.len() as u32;
+            let mut v0 = 0.0;
+            while i < corners.len() && corners[i].0 == n && corners[i].1 == m {
+                let e = corners[i].2 as usize;
+                slot_tet.push(e as u32);
+                v0 += 0.25 * tet_v0[e];
+                let c = mesh.tet[e]
+                    .iter()
+                    .position(|&k| k == n)
+                    .expect("corner of its element");
+                tet_slot[e][c] = s;
+                i += 1;
+            }
+            slot_v0.push(v0);
+            slot_ptr.push(slot_tet.len() as u32);
+        }
+        // Constraints.
+        let mut bc_mask = vec![0u8; nn];
+        let mut bc_velocity = vec![[0.0; 3]; nn];
+        for (ci, c) in config.constraints.iter().enumerate() {
+            if !c.velocity.iter().all(|v| v.is_finite()) {
+                return Err(invalid(
+                    format!("constraint {ci}"),
+                    format!("velocity {:?} is not finite", c.velocity),
+                ));
+            }
+            for &n in &c.nodes {
+                if n as usize >= nn {
+                    return Err(invalid(
+                        format!("constraint {ci}"),
+                        format!("node {n} out of range ({nn} nodes)"),
+                    ));
+                }
+                for k in 0..3 {
+                    if c.dofs[k] {
+                        bc_mask[n as usize] |= 1 << k;
+                        bc_velocity[n as usize][k] = c.velocity[k];
+                    }
+                }
+            }
+        }
+        let young = materials
+            .iter()
+            .map(|m| {
+                let mo = m.initial_moduli();
+                9.0 * mo.bulk * mo.shear / (3.0 * mo.bulk + mo.shear)
+            })
+            .collect();
+        let wave_speed = materials.iter().map(|m| m.wave_speed()).collect();
+        let mut model = Self {
+            mesh,
+            materials,
+            config,
+            dt: 0.0,
+            step_factors: Vec::new(),
+            young,
+            wave_speed,
+            mass,
+            hex_b0,
+            hex_v0,
+            tet_b0,
+            tet_v0,
+            gather_ptr,
+            gather_idx,
+            tet_slot,
+            slot_ptr,
+            slot_tet,
+            slot_v0,
+            bc_mask,
+            bc_velocity,
+        };
+        let zero = vec![[0.0; 3]; nn];
+        let (stable, kind, element) = model.stable_time_step(&zero);
+        let dt = match model.config.dt {
+            Some(dt) => {
+                if !(dt > 0.0 && dt.is_finite()) {
+                    return Err(invalid(
+                        "config.dt",
+                        format!("{dt} s must be finite and > 0"),
+                    ));
+                }
+                if dt > stable {
+                    return Err(SolverError::UnstableTimeStep {
+                        dt,
+                        stable,
+                        kind,
+                        element,
+                    });
+                }
+                dt
+            }
+            None => model.config.safety * stable,
+        };
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(invalid(
+                "stable time step",
+                format!("{stable} s is not usable (check the materials' wave speeds)"),
+            ));
+        }
+        model.dt = dt;
+        model.step_factors = model.materials.iter().map(|m| m.step_factors(dt)).collect();
+        Ok(model)
+    }
+
+    /// The time step Δt (s).
+    pub fn dt(&self) -> f64 {
+        self.dt
+    }
+    /// Lumped nodal masses (kg).
+    pub fn mass(&self) -> &[f64] {
+        &self.mass
+    }
+    /// The mesh.
+    pub fn mesh(&self) -> &Mesh {
+        &self.mesh
+    }
+    /// Reference volumes V0 of the hexahedra (m³).
+    pub fn hex_reference_volume(&self) -> &[f64] {
+        &self.hex_v0
+    }
+    /// Reference volumes V0 of the tetrahedra (m³).
+    pub fn tet_reference_volume(&self) -> &[f64] {
+        &self.tet_v0
+    }
+
+    /// Smallest element stable step min_e L_e / c_e (s) for the nodal displacements `u` (m),
+    /// with the critical element's kind and index (no safety factor).
+    pub fn stable_time_step(&self, u: &[[f64; 3]]) -> (f64, ElementKind, usize) {
+        let mut best = (f64::INFINITY, ElementKind::Hex8, 0);
+        for (e, conn) in self.mesh.hex.iter().enumerate() {
+            let mut x = gather(conn, &self.mesh.nodes);
+            let ue = gather(conn, u);
+            for i in 0..8 {
+                for k in 0..3 {
+                    x[i][k] += ue[i][k];
+                }
+            }
+            let (_, v) = hex8::volume_derivatives(&x);
+            let dt = hex8::characteristic_length(&x, v)
+                / self.wave_speed[self.mesh.hex_material[e] as usize];
+            if dt < best.0 {
+                best = (dt, ElementKind::Hex8, e);
+            }
+        }
+        for (e, conn) in self.mesh.tet.iter().enumerate() {
+            let mut x = gather(conn, &self.mesh.nodes);
+            let ue = gather(conn, u);
+            for i in 0..4 {
+                for k in 0..3 {
+                    x[i][k] += ue[i][k];
+                }
+            }
+            let (_, v) = tet4::volume_derivatives(&x);
+            let dt = tet4::characteristic_length(&x, v)
+                / self.wave_speed[self.mesh.tet_material[e] as usize];
+            if dt < best.0 {
+                best = (dt, ElementKind::Tet4, e);
+            }
+        }
+        best
+    }
+
+    /// A state at rest at t0: zero displacement and velocity, fresh material states.
+    pub fn initial_state(&self) -> SolverState {
+        let nn = self.mesh.nodes.len();
+        SolverState {
+            t0: self.config.t0,
+            dt: self.dt,
+            step: 0,
+            displacement: vec![[0.0; 3]; nn],
+            velocity: vec![[0.0; 3]; nn],
+            hex_points: vec![PointState::default(); self.mesh.hex.len()],
+            tet_points: vec![PointState::default(); self.mesh.tet.len()],
+            energies: Energies::default(),
+        }
+    }
+
+    /// Buffers for [`Self::step`], allocated once.
+    pub fn scratch(&self) -> Scratch {
+        let nn = self.mesh.nodes.len();
+        let (nh, nt) = (self.mesh.hex.len(), self.mesh.tet.len());
+        Scratch {
+            elem_force: vec![[0.0; 3]; 8 * nh + 4 * nt],
+            internal: vec![[0.0; 3]; nn],
+            external: vec![[0.0; 3]; nn],
+            hex_hourglass: vec![0.0; nh],
+            fail: vec![NO_FAIL; nh + nt],
+            tet_volume: vec![0.0; nt],
+            slot_volume: vec![0.0; self.slot_v0.len()],
+            node_energy: vec![[0.0; 3]; nn],
+        }
+    }
+
+    fn check_sizes(&self, state: &SolverState, scratch: &Scratch) -> Result<(), SolverError> {
+        let nn = self.mesh.nodes.len();
+        let ok = state.displacement.len() == nn
+            && state.velocity.len() == nn
+            && state.hex_points.len() == self.mesh.hex.len()
+            && state.tet_points.len() == self.mesh.tet.len()
+            && scratch.internal.len() == nn
+            && scratch.external.len() == nn
+            && scratch.elem_force.len() == 8 * self.mesh.hex.len() + 4 * self.mesh.tet.len()
+            && scratch.slot_volume.len() == self.slot_v0.len();
+        if !ok {
+            return Err(invalid("state/scratch", "sizes do not match this model"));
+        }
+        if state.dt != self.dt {
+            return Err(invalid(
+                "state.dt",
+                format!("{} s differs from the model's {} s", state.dt, self.dt),
+            ));
+        }
+        Ok(())
+    }
+
+    /// Hexahedron kernel: forces of element `e` into `out` (8 blocks), returns (stored
+    /// hourglass energy, J = V/V0 or the smaller of V/V0 and det F, finite flag).
+    #[inline]
+    fn hex_element(
+        &self,
+        e: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        point: &mut PointState,
+        out: &mut [[f64; 3]],
+    ) -> (f64, f64, bool) {
+        let conn = &self.mesh.hex[e];
+        let ue = gather(conn, u);
+        let ve = gather(conn, v);
+        let mut x = gather(conn, &self.mesh.nodes);
+        for i in 0..8 {
+            for k in 0..3 {
+                x[i][k] += ue[i][k];
+            }
+        }
+        let mut f = grad(&ue, &self.hex_b0[e]);
+        f += Matrix3::identity();
+        let (d, vol) = hex8::volume_derivatives(&x);
+        let j = (vol / self.hex_v0[e]).min(f.determinant());
+        if !(j > 0.0) {
+            out.fill([0.0; 3]);
+            return (0.0, j, true);
+        }
+        let b: [[f64; 3]; 8] = d.map(|di| di.map(|c| c / vol));
+        let l = grad(&ve, &b);
+        let m = self.mesh.hex_material[e] as usize;
+        let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
+        stress_forces(&sigma, &d, out);
+        let mut ehg = 0.0;
+        if self.config.hourglass > 0.0 {
+            let gamma = hex8::hourglass_vectors(&x, &b);
+            let k = hex8::hourglass_stiffness(&d, vol, self.young[m], self.config.hourglass);
+            let mut fh = [[0.0; 3]; 8];
+            ehg = hex8::hourglass_force(&gamma, &ue, k, &mut fh);
+            for i in 0..8 {
+                for c in 0..3 {
+                    out[i][c] += fh[i][c];
+                }
+            }
+        }
+        (ehg, j, finite_block(out))
+    }
+
+    /// Current coordinates, displacements and velocities of tetrahedron `e`.
+    #[inline]
+    fn tet_fields(
+        &self,
+        e: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+    ) -> ([[f64; 3]; 4], [[f64; 3]; 4], [[f64; 3]; 4]) {
+        let conn = &self.mesh.tet[e];
+        let ue = gather(conn, u);
+        let ve = gather(conn, v);
+        let mut x = gather(conn, &self.mesh.nodes);
+        for i in 0..4 {
+            for k in 0..3 {
+                x[i][k] += ue[i][k];
+            }
+        }
+        (x, ue, ve)
+    }
+
+    /// Tetrahedron kernel; `jbar` is the averaged volume ratio (None: plain element).
+    #[inline]
+    fn tet_element(
+        &self,
+        e: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        jbar: Option<f64>,
+        point: &mut PointState,
+        out: &mut [[f64; 3]],
+    ) -> (f64, bool) {
+        let (x, ue, ve) = self.tet_fields(e, u, v);
+        let (d, vol) = tet4::volume_derivatives(&x);
+        let j = vol / self.tet_v0[e];
+        let jb = jbar.unwrap_or(j);
+        if !(j > 0.0) || !(jb > 0.0) {
+            out.fill([0.0; 3]);
+            return (j.min(jb), true);
+        }
+        let mut f = grad(&ue, &self.tet_b0[e]);
+        f += Matrix3::identity();
+        if jbar.is_some() {
+            f *= (jb / j).cbrt();
+        }
+        let b: [[f64; 3]; 4] = d.map(|di| di.map(|c| c / vol));
+        let l = grad(&ve, &b);
+        let m = self.mesh.tet_material[e] as usize;
+        let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
+        stress_forces(&sigma, &d, out);
+        (j, finite_block(out))
+    }
+
+    /// Internal nodal forces f^int (N) at the state's displacement (into
+    /// [`Scratch::internal`]), advancing the material point states by one step. Marks
+    /// inverted and non-finite elements for the next check.
+    pub fn internal_forces(
+        &self,
+        state: &mut SolverState,
+        scratch: &mut Scratch,
+    ) -> Result<(), SolverError> {
+        self.check_sizes(state, scratch)?;
+        self.forces(state, scratch);
+        Ok(())
+    }
+
+    fn forces(&self, state: &mut SolverState, scratch: &mut Scratch) {
+        let n_step = state.step;
+        let nh = self.mesh.hex.len();
+        let u = &state.displacement[..];
+        let v = &state.velocity[..];
+        let (hex_force, tet_force) = scratch.elem_force.split_at_mut(8 * nh);
+        let (hex_fail, tet_fail) = scratch.fail.split_at_mut(nh);
+        let mark = |fl: &mut Fail, j: f64, finite: bool| {
+            if fl.step == u64::MAX && (!(j > 0.0) || !finite) {
+                *fl = Fail {
+                    step: n_step,
+                    jacobian: j,
+                    inverted: !(j > 0.0),
+                };
+            }
+        };
+        hex_force
+            .par_chunks_mut(8 * CHUNK)
+            .zip(state.hex_points.par_chunks_mut(CHUNK))
+            .zip(scratch.hex_hourglass.par_chunks_mut(CHUNK))
+            .zip(hex_fail.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, (((fc, pc), hc), flc))| {
+                for (k, p) in pc.iter_mut().enumerate() {
+                    let e = c * CHUNK + k;
+                    let (ehg, j, finite) = self.hex_element(e, u, v, p, &mut fc[8 * k..8 * k + 8]);
+                    hc[k] = ehg;
+                    mark(&mut flc[k], j, finite);
+                }
+            });
+        match self.config.tet {
+            TetFormulation::Plain => {
+                tet_force
+                    .par_chunks_mut(4 * CHUNK)
+                    .zip(state.tet_points.par_chunks_mut(CHUNK))
+                    .zip(tet_fail.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(|(c, ((fc, pc), flc))| {
+                        for (k, p) in pc.iter_mut().enumerate() {
+                            let e = c * CHUNK + k;
+                            let (j, finite) =
+                                self.tet_element(e, u, v, None, p, &mut fc[4 * k..4 * k + 4]);
+                            mark(&mut flc[k], j, finite);
+                        }
+                    });
+            }
+            TetFormulation::AverageNodalPressure { alpha } => {
+                scratch
+                    .tet_volume
+                    .par_chunks_mut(CHUNK)
+                    .enumerate()
+                    .for_each(|(c, vc)| {
+                        for (k, vol) in vc.iter_mut().enumerate() {
+                            let (x, _, _) = self.tet_fields(c * CHUNK + k, u, v);
+                            *vol = tet4::volume_derivatives(&x).1;
+                        }
+                    });
+                let tv = &scratch.tet_volume[..];
+                scratch
+                    .slot_volume
+                    .par_chunks_mut(NODE_CHUNK)
+                    .enumerate()
+                    .for_each(|(c, sc)| {
+                        for (k, sv) in sc.iter_mut().enumerate() {
+                            let s = c * NODE_CHUNK + k;
+                            let (a, b) = (self.slot_ptr[s] as usize, self.slot_ptr[s + 1] as usize);
+                            let mut acc = 0.0;
+                            for &e in &self.slot_tet[a..b] {
+                                acc += 0.25 * tv[e as usize];
+                            }
+                            *sv = acc / self.slot_v0[s];
+                        }
+                    });
+                let sj = &scratch.slot_volume[..];
+                tet_force
+                    .par_chunks_mut(4 * CHUNK)
+                    .zip(state.tet_points.par_chunks_mut(CHUNK))
+                    .zip(tet_fail.par_chunks_mut(CHUNK))
+                    .enumerate()
+                    .for_each(|(c, ((fc, pc), flc))| {
+                        for (k, p) in pc.iter_mut().enumerate() {
+                            let e = c * CHUNK + k;
+                            let s = &self.tet_slot[e];
+                            let javg = 0.25
+                                * (sj[s[0] as usize]
+                                    + sj[s[1] as usize]
+                                    + sj[s[2] as usize]
+                                    + sj[s[3] as usize]);
+                            let jb = (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e];
+                            let (j, finite) =
+                                self.tet_element(e, u, v, Some(jb), p, &mut fc[4 * k..4 * k + 4]);
+                            mark(&mut flc[k], j, finite);
+                        }
+                    });
+            }
+        }
+        let ef = &scratch.elem_force[..];
+        scratch
+            .internal
+            .par_chunks_mut(NODE_CHUNK)
+            .enumerate()
+            .for_each(|(c, fc)| {
+                for (k, f) in fc.iter_mut().enumerate() {
+                    let n = c * NODE_CHUNK + k;
+                    let mut acc = [0.0; 3];
+                    for &i in &self.gather_idx
+                        [self.gather_ptr[n] as usize..self.gather_ptr[n + 1] as usize]
+                    {
+                        let g = ef[i as usize];
+                        acc[0] += g[0];
+                        acc[1] += g[1];
+                        acc[2] += g[2];
+                    }
+                    *f = acc;
+                }
+            });
+    }
+
+    /// One central-difference step from t_n to t_{n+1} with the external forces in
+    /// [`Scratch::external_mut`] (N, at t_n); see the module doc. Runs the health check when
+    /// the new step count is a multiple of `check_interval`.
+    pub fn step(&self, state: &mut SolverState, scratch: &mut Scratch) -> Result<(), SolverError> {
+        self.check_sizes(state, scratch)?;
+        if state.step == 0 {
+            state.energies.initial_kinetic = state
+                .velocity
+                .iter()
+                .zip(&self.mass)
+                .map(|(v, m)| 0.5 * m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
+                .sum();
+        }
+        self.forces(state, scratch);
+        let dt = self.dt;
+        let dtv = if state.step == 0 { 0.5 * dt } else { dt };
+        let fi = &scratch.internal[..];
+        let fe = &scratch.external[..];
+        state
+            .displacement
+            .par_chunks_mut(NODE_CHUNK)
+            .zip(state.velocity.par_chunks_mut(NODE_CHUNK))
+            .zip(scratch.node_energy.par_chunks_mut(NODE_CHUNK))
+            .enumerate()
+            .for_each(|(c, ((uc, vc), ec))| {
+                for k in 0..uc.len() {
+                    let n = c * NODE_CHUNK + k;
+                    let m = self.mass[n];
+                    let mask = self.bc_mask[n];
+                    let (mut wi, mut we, mut ke) = (0.0, 0.0, 0.0);
+                    for d in 0..3 {
+                        let vo = vc[k][d];
+                        let vn = if mask & (1 << d) != 0 {
+                            self.bc_velocity[n][d]
+                        } else {
+                            vo + dtv * (fe[n][d] - fi[n][d]) / m
+                        };
+                        let vbar = 0.5 * (vo + vn);
+                        wi += vbar * dtv * fi[n][d];
+                        we += if mask & (1 << d) != 0 {
+                            vbar * (m * (vn - vo) + dtv * fi[n][d])
+                        } else {
+                            vbar * dtv * fe[n][d]
+                        };
+                        ke += 0.5 * m * vn * vn;
+                        vc[k][d] = vn;
+                        uc[k][d] += dt * vn;
+                    }
+                    ec[k] = [wi, we, ke];
+                }
+            });
+        let (mut wi, mut we, mut ke) = (0.0, 0.0, 0.0);
+        for e in &scratch.node_energy {
+            wi += e[0];
+            we += e[1];
+            ke += e[2];
+        }
+        state.energies.internal += wi;
+        state.energies.external += we;
+        state.energies.kinetic = ke;
+        state.energies.hourglass = scratch.hex_hourglass.iter().sum();
+        state.step += 1;
+        if state.step % self.config.check_interval == 0 {
+            self.check(state, scratch)?;
+        }
+        Ok(())
+    }
+
+    /// Health check: the first (earliest step, then lowest index, hexahedra before
+    /// tetrahedra) inverted or non-finite element since the start, else the first node with
+    /// a non-finite displacement or velocity.
+    pub fn check(&self, state: &SolverState, scratch: &Scratch) -> Result<(), SolverError> {
+        let nh = self.mesh.hex.len();
+        let mut first: Option<(usize, Fail)> = None;
+        for (i, f) in scratch.fail.iter().enumerate() {
+            if f.step != u64::MAX && first.is_none_or(|(_, g)| f.step < g.step) {
+                first = Some((i, *f));
+            }
+        }
+        if let Some((i, f)) = first {
+            let (kind, element) = if i < nh {
+                (ElementKind::Hex8, i)
+            } else {
+                (ElementKind::Tet4, i - nh)
+            };
+            let time = state.t0 + f.step as f64 * self.dt;
+            return Err(if f.inverted {
+                SolverError::InvertedElement {
+                    kind,
+                    element,
+                    time,
+                    jacobian: f.jacobian,
+                }
+            } else {
+                SolverError::NonFiniteElement {
+                    kind,
+                    element,
+                    time,
+                }
+            });
+        }
+        let time = state.time();
+        for (node, (u, v)) in state.displacement.iter().zip(&state.velocity).enumerate() {
+            if !u.iter().all(|c| c.is_finite()) {
+                return Err(SolverError::NonFiniteNode {
+                    node,
+                    quantity: "displacement",
+                    time,
+                });
+            }
+            if !v.iter().all(|c| c.is_finite()) {
+                return Err(SolverError::NonFiniteNode {
+                    node,
+                    quantity: "velocity",
+                    time,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// Runs `steps` steps; before each, the external forces are zeroed and `load(t_n, f)`
+    /// fills them (N). Ends with a health check.
+    pub fn run<L: FnMut(f64, &mut [[f64; 3]])>(
+        &self,
+        state: &mut SolverState,
+        scratch: &mut Scratch,
+        steps: u64,
+        mut load: L,
+    ) -> Result<(), SolverError> {
+        for _ in 0..steps {
+            scratch.external.fill([0.0; 3]);
+            load(state.time(), &mut scratch.external);
+            self.step(state, scratch)?;
+        }
+        self.check(state, scratch)
+    }
+}
