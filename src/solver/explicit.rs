@@ -260,11 +260,12 @@ pub struct Model {
     config: SolverConfig,
     dt: f64,
     step_factors: Vec<StepFactors>,
-    young: Vec<f64>,
     wave_speed: Vec<f64>,
     mass: Vec<f64>,
     hex_b0: Vec<[[f64; 3]; 8]>,
     hex_v0: Vec<f64>,
+    hex_gamma0: Vec<[[f64; 8]; 4]>,
+    hex_k0: Vec<f64>,
     tet_b0: Vec<[[f64; 3]; 4]>,
     tet_v0: Vec<f64>,
     gather_ptr: Vec<u32>,
@@ -302,6 +303,12 @@ fn stress_forces<const N: usize>(s: &Matrix3<f64>, d: &[[f64; 3]; N], out: &mut 
             out[i][r] = s[(r, 0)] * d[i][0] + s[(r, 1)] * d[i][1] + s[(r, 2)] * d[i][2];
         }
     }
+}
+
+/// x > 0 and not NaN.
+#[inline]
+fn is_positive(x: f64) -> bool {
+    x > 0.0
 }
 
 fn finite_block(f: &[[f64; 3]]) -> bool {
@@ -395,17 +402,34 @@ impl Model {
         let mut mass = vec![0.0; nn];
         let mut hex_b0 = Vec::with_capacity(mesh.hex.len());
         let mut hex_v0 = Vec::with_capacity(mesh.hex.len());
+        let mut hex_gamma0 = Vec::with_capacity(mesh.hex.len());
+        let mut hex_k0 = Vec::with_capacity(mesh.hex.len());
+        let young: Vec<f64> = materials
+            .iter()
+            .map(|m| {
+                let mo = m.initial_moduli();
+                9.0 * mo.bulk * mo.shear / (3.0 * mo.bulk + mo.shear)
+            })
+            .collect();
         for (e, conn) in mesh.hex.iter().enumerate() {
             check_conn("hex", e, conn, mesh.hex_material[e])?;
             let x = gather(conn, &mesh.nodes);
             let (d, v) = hex8::volume_derivatives(&x);
-            if !(v > 0.0) {
+            if !is_positive(v) {
                 return Err(invalid(
                     format!("hex {e}"),
                     format!("reference volume {v} m³ ≤ 0 (node order must be VTK/C3D8)"),
                 ));
             }
-            hex_b0.push(d.map(|di| di.map(|c| c / v)));
+            let b0 = d.map(|di| di.map(|c| c / v));
+            hex_gamma0.push(hex8::hourglass_vectors(&x, &b0));
+            hex_k0.push(hex8::hourglass_stiffness(
+                &d,
+                v,
+                young[mesh.hex_material[e] as usize],
+                config.hourglass,
+            ));
+            hex_b0.push(b0);
             hex_v0.push(v);
             let m = materials[mesh.hex_material[e] as usize].density() * v / 8.0;
             for &n in conn {
@@ -418,7 +442,7 @@ impl Model {
             check_conn("tet", e, conn, mesh.tet_material[e])?;
             let x = gather(conn, &mesh.nodes);
             let (d, v) = tet4::volume_derivatives(&x);
-            if !(v > 0.0) {
+            if !is_positive(v) {
                 return Err(invalid(
                     format!("tet {e}"),
                     format!("reference volume {v} m³ ≤ 0 (node order must be VTK/C3D4)"),
@@ -431,7 +455,7 @@ impl Model {
                 mass[n as usize] += m;
             }
         }
-        if let Some(n) = mass.iter().position(|&m| !(m > 0.0)) {
+        if let Some(n) = mass.iter().position(|&m| !is_positive(m)) {
             return Err(invalid(
                 format!("node {n}"),
                 "belongs to no element (zero mass)",
@@ -516,21 +540,14 @@ impl Model {
                         format!("node {n} out of range ({nn} nodes)"),
                     ));
                 }
-                for k in 0..3 {
-                    if c.dofs[k] {
+                for (k, (&on, &vel)) in c.dofs.iter().zip(&c.velocity).enumerate() {
+                    if on {
                         bc_mask[n as usize] |= 1 << k;
-                        bc_velocity[n as usize][k] = c.velocity[k];
+                        bc_velocity[n as usize][k] = vel;
                     }
                 }
             }
         }
-        let young = materials
-            .iter()
-            .map(|m| {
-                let mo = m.initial_moduli();
-                9.0 * mo.bulk * mo.shear / (3.0 * mo.bulk + mo.shear)
-            })
-            .collect();
         let wave_speed = materials.iter().map(|m| m.wave_speed()).collect();
         let mut model = Self {
             mesh,
@@ -538,11 +555,12 @@ impl Model {
             config,
             dt: 0.0,
             step_factors: Vec::new(),
-            young,
             wave_speed,
             mass,
             hex_b0,
             hex_v0,
+            hex_gamma0,
+            hex_k0,
             tet_b0,
             tet_v0,
             gather_ptr,
@@ -722,7 +740,7 @@ impl Model {
         f += Matrix3::identity();
         let (d, vol) = hex8::volume_derivatives(&x);
         let j = (vol / self.hex_v0[e]).min(f.determinant());
-        if !(j > 0.0) {
+        if !is_positive(j) {
             out.fill([0.0; 3]);
             return (0.0, j, true);
         }
@@ -733,10 +751,8 @@ impl Model {
         stress_forces(&sigma, &d, out);
         let mut ehg = 0.0;
         if self.config.hourglass > 0.0 {
-            let gamma = hex8::hourglass_vectors(&x, &b);
-            let k = hex8::hourglass_stiffness(&d, vol, self.young[m], self.config.hourglass);
             let mut fh = [[0.0; 3]; 8];
-            ehg = hex8::hourglass_force(&gamma, &ue, k, &mut fh);
+            ehg = hex8::hourglass_force(&self.hex_gamma0[e], &ue, self.hex_k0[e], &mut fh);
             for i in 0..8 {
                 for c in 0..3 {
                     out[i][c] += fh[i][c];
@@ -748,12 +764,7 @@ impl Model {
 
     /// Current coordinates, displacements and velocities of tetrahedron `e`.
     #[inline]
-    fn tet_fields(
-        &self,
-        e: usize,
-        u: &[[f64; 3]],
-        v: &[[f64; 3]],
-    ) -> ([[f64; 3]; 4], [[f64; 3]; 4], [[f64; 3]; 4]) {
+    fn tet_fields(&self, e: usize, u: &[[f64; 3]], v: &[[f64; 3]]) -> [[[f64; 3]; 4]; 3] {
         let conn = &self.mesh.tet[e];
         let ue = gather(conn, u);
         let ve = gather(conn, v);
@@ -763,7 +774,7 @@ impl Model {
                 x[i][k] += ue[i][k];
             }
         }
-        (x, ue, ve)
+        [x, ue, ve]
     }
 
     /// Tetrahedron kernel; `jbar` is the averaged volume ratio (None: plain element).
@@ -777,11 +788,11 @@ impl Model {
         point: &mut PointState,
         out: &mut [[f64; 3]],
     ) -> (f64, bool) {
-        let (x, ue, ve) = self.tet_fields(e, u, v);
+        let [x, ue, ve] = self.tet_fields(e, u, v);
         let (d, vol) = tet4::volume_derivatives(&x);
         let j = vol / self.tet_v0[e];
         let jb = jbar.unwrap_or(j);
-        if !(j > 0.0) || !(jb > 0.0) {
+        if !is_positive(j) || !is_positive(jb) {
             out.fill([0.0; 3]);
             return (j.min(jb), true);
         }
@@ -819,11 +830,11 @@ impl Model {
         let (hex_force, tet_force) = scratch.elem_force.split_at_mut(8 * nh);
         let (hex_fail, tet_fail) = scratch.fail.split_at_mut(nh);
         let mark = |fl: &mut Fail, j: f64, finite: bool| {
-            if fl.step == u64::MAX && (!(j > 0.0) || !finite) {
+            if fl.step == u64::MAX && (!is_positive(j) || !finite) {
                 *fl = Fail {
                     step: n_step,
                     jacobian: j,
-                    inverted: !(j > 0.0),
+                    inverted: !is_positive(j),
                 };
             }
         };
@@ -864,7 +875,7 @@ impl Model {
                     .enumerate()
                     .for_each(|(c, vc)| {
                         for (k, vol) in vc.iter_mut().enumerate() {
-                            let (x, _, _) = self.tet_fields(c * CHUNK + k, u, v);
+                            let [x, _, _] = self.tet_fields(c * CHUNK + k, u, v);
                             *vol = tet4::volume_derivatives(&x).1;
                         }
                     });

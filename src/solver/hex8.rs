@@ -17,16 +17,20 @@
 //! Σ_I x_I ⊗ b_I = I (linear fields are reproduced exactly: the patch test).
 //!
 //! **Hourglass** (same paper, stiffness form): with the base vectors h_α (ξη, ηζ, ζξ, ξηζ at the
-//! nodes), γ_αI = (1/8)[h_αI − (Σ_J h_αJ x_Jk) b_Ik] is orthogonal to every linear field.
-//! The hourglass displacement is computed from the TOTAL displacement u = x − X with the
-//! current γ: q_αk = Σ_I γ_αI u_Ik (m). As u is an affine function of x for any affine
-//! motion (rigid motions and uniform strain), q = 0 for all of them, exactly. The restoring
-//! force is f^hg_Ik = k Σ_α q_αk γ_αI (N) with the stiffness
+//! nodes), γ_αI = (1/8)[h_αI − (Σ_J h_αJ x_Jk) b_Ik] is orthogonal to every linear field
+//! ([`hourglass_vectors`]). The solver evaluates γ and the stiffness once, in the REFERENCE
+//! configuration (γ0, k0), and uses the TOTAL displacement: q_αk = Σ_I γ0_αI u_Ik (m),
+//! f^hg_Ik = k0 Σ_α q_αk γ0_αI (N), stored energy E_hg = ½ k0 Σ_αk q_αk² (J). This is an
+//! exactly conservative linear spring (its work equals E_hg), and it vanishes for every
+//! affine motion u = A X + c, large rigid rotations included, so the patch test holds. (A
+//! version with the current γ(x) is not conservative and was seen to pump energy into the
+//! hourglass modes; an hourglass deformation carried through a large rotation resists in
+//! reference directions, as no co-rotation is applied.) Stiffness
 //! k = κ E V Σ_Jk b_Jk² (N/m), E the initial Young's modulus 9KG/(3K + G) of the material
 //! (≈ 3G for near-incompressible tissue: the bulk modulus does not enter) and κ the
 //! user coefficient ([`DEFAULT_HOURGLASS`]); κ = 4/3 would give the full-integration
 //! energy of an hourglass mode of a cube, κ = 0.05–0.1 is the usual explicit choice
-//! (LS-DYNA IHQ = 4/5 uses 0.03–0.1). Stored hourglass energy E_hg = ½ k Σ_αk q_αk² (J).
+//! (LS-DYNA IHQ = 4/5 uses 0.03–0.1).
 
 /// Default hourglass coefficient κ (dimensionless).
 pub const DEFAULT_HOURGLASS: f64 = 0.05;
@@ -180,6 +184,8 @@ pub fn hourglass_stiffness(dvdx: &[[f64; 3]; 8], v: f64, young: f64, kappa: f64)
 }
 
 #[cfg(test)]
+// Index loops mirror the tensor notation of the checks.
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 

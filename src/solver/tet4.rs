@@ -55,6 +55,8 @@ pub fn characteristic_length(x: &[[f64; 3]; 4], volume: f64) -> f64 {
 }
 
 #[cfg(test)]
+// Index loops mirror the tensor notation of the checks.
+#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 
