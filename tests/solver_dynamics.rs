@@ -250,3 +250,63 @@ fn impulse_momentum_for_a_free_body() {
     assert!(e.external > 0.0 && e.kinetic > 0.0);
     assert!(e.balance_error_percent() < 1e-6, "{e:?}");
 }
+
+/// The default step (0.9 × the stable one) is stable for brain tissue (K/G ≈ 26 000) on
+/// cubes of hexahedra (where V/A_max alone was not) and on distorted tetrahedra, plain and
+/// nodal-pressure, under random nodal velocities that excite every mode.
+#[test]
+fn default_time_step_is_stable_for_brain_tissue() {
+    let n = [8, 8, 8];
+    let hex = block::hexahedra(n);
+    let tet = block::tetrahedra(n);
+    let meshes = [
+        (
+            Mesh {
+                nodes: block::nodes(n, [0.008; 3]),
+                hex_material: vec![0; hex.len()],
+                hex,
+                ..Mesh::default()
+            },
+            TetFormulation::Plain,
+        ),
+        (
+            Mesh {
+                nodes: perturbed_block(n, [0.008; 3], 0.15, 3),
+                tet_material: vec![0; tet.len()],
+                tet: tet.clone(),
+                ..Mesh::default()
+            },
+            TetFormulation::Plain,
+        ),
+        (
+            Mesh {
+                nodes: perturbed_block(n, [0.008; 3], 0.15, 3),
+                tet_material: vec![0; tet.len()],
+                tet,
+                ..Mesh::default()
+            },
+            TetFormulation::AverageNodalPressure { alpha: 0.0 },
+        ),
+    ];
+    for (mesh, tet) in meshes {
+        let config = SolverConfig {
+            tet,
+            check_interval: 50,
+            ..SolverConfig::default()
+        };
+        let model = Model::new(mesh, vec![brain()], config).unwrap();
+        let mut state = model.initial_state();
+        let mut scratch = model.scratch();
+        let mut r = Lcg(1);
+        for v in state.velocity.iter_mut() {
+            *v = [0.1 * r.next(), 0.1 * r.next(), 0.1 * r.next()];
+        }
+        model
+            .run(&mut state, &mut scratch, 1500, |_, _| {})
+            .unwrap();
+        let e = state.energies;
+        // Viscous (Prony) dissipation only: kinetic energy cannot exceed the initial one.
+        assert!(e.kinetic < e.initial_kinetic, "{e:?}");
+        assert!(e.balance_error_percent() < 1e-6, "{e:?}");
+    }
+}

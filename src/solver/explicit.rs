@@ -21,8 +21,10 @@
 //!
 //! **Mass and time step.** Row-sum lumped mass m_I = Σ_e ρ_e V0_e / n_e (kg). Element stable
 //! step Δt_e = L_e / c_e (s), c = sqrt((K + 4G/3)/ρ) from the material, L the characteristic
-//! length ([`hex8::characteristic_length`], [`tet4::characteristic_length`]); Δt = safety ·
-//! min_e Δt_e unless given.
+//! length ([`hex8::characteristic_length`]: V/A_max capped by the Flanagan–Belytschko
+//! eigenvalue bound; [`tet4::characteristic_length`]: the smallest altitude); Δt = safety ·
+//! min_e Δt_e unless given. The step is fixed for a run; [`Model::stable_time_step`] gives the
+//! current one of a deformed state.
 //!
 //! **Central difference (leapfrog).** With v^{n−1/2} stored:
 //! a^n = (f^ext,n − f^int,n)/m, v^{n+1/2} = v^{n−1/2} + Δt a^n (Δt/2 on the first step, from

@@ -113,8 +113,15 @@ pub fn volume_derivatives(x: &[[f64; 3]; 8]) -> ([[f64; 3]; 8], f64) {
     (d, v / 3.0)
 }
 
-/// Characteristic length for the stable time step, L = V / (largest face area) (m), LS-DYNA's
-/// choice for solids; face areas are ½ |d1 × d2| with the face diagonals d1, d2.
+/// Characteristic length for the stable time step Δt = L/c (m):
+/// L = min(V / A_max, 1 / sqrt(2 Σ_Ik b_Ik²)), b_I = (1/V) ∂V/∂x_I.
+///
+/// The first is LS-DYNA's solid length (volume over the largest face area, face areas
+/// ½ |d1 × d2| with the face diagonals d1, d2). The second is the Flanagan–Belytschko
+/// element eigenvalue bound: with the one-point stiffness V M b bᵀ (M = K + 4G/3) and the
+/// lumped element mass ρV/8 per node, ω_max² ≤ 8 M Σ b²/ρ, so Δt = 2/ω_max = L/c. For a cube
+/// of side h it is h/√3, below V/A_max = h; a 3-D mesh of cubes of near-incompressible
+/// material was seen to go unstable at Δt = 0.9 h/c, so the bound is needed.
 pub fn characteristic_length(x: &[[f64; 3]; 8], volume: f64) -> f64 {
     let mut amax: f64 = 0.0;
     for f in &FACES {
@@ -123,7 +130,9 @@ pub fn characteristic_length(x: &[[f64; 3]; 8], volume: f64) -> f64 {
         let c = cross(d1, d2);
         amax = amax.max(0.5 * dot(c, c).sqrt());
     }
-    volume / amax
+    let (d, v) = volume_derivatives(x);
+    let b2: f64 = d.iter().map(|di| dot(*di, *di)).sum::<f64>() / (v * v);
+    (volume / amax).min(1.0 / (2.0 * b2).sqrt())
 }
 
 /// Orthogonalised hourglass vectors γ_αI = (1/8)[h_αI − (Σ_J h_αJ x_Jk) b_Ik]
@@ -293,7 +302,8 @@ mod tests {
                 assert!((d[i][k] - XI[i][k] * 1e-6).abs() < 1e-20);
             }
         }
-        assert!((characteristic_length(&x, v) - 2e-3).abs() < 1e-15);
+        // min(V/A_max = h, h/√3).
+        assert!((characteristic_length(&x, v) - 2e-3 / 3f64.sqrt()).abs() < 1e-15);
     }
 
     #[test]
