@@ -65,6 +65,58 @@ fn inverted_hexahedron_is_named_with_its_time() {
 }
 
 #[test]
+fn inverted_tetrahedron_is_named() {
+    // Two tetrahedra sharing the face (0, 1, 2); the apex of the second is driven through it.
+    let nodes = vec![
+        [0.0, 0.0, 0.0],
+        [0.01, 0.0, 0.0],
+        [0.0, 0.01, 0.0],
+        [0.0, 0.0, -0.01],
+        [0.003, 0.003, 0.01],
+    ];
+    let mesh = Mesh {
+        nodes,
+        tet: vec![[0, 2, 1, 3], [0, 1, 2, 4]],
+        tet_material: vec![0, 0],
+        ..Mesh::default()
+    };
+    let config = SolverConfig {
+        constraints: vec![
+            VelocityConstraint::fixed(vec![0, 1, 2, 3]),
+            VelocityConstraint {
+                nodes: vec![4],
+                dofs: [true; 3],
+                velocity: [0.0, 0.0, -20.0],
+            },
+        ],
+        check_interval: 7,
+        ..SolverConfig::default()
+    };
+    let model = Model::new(mesh, vec![linear(1e5, 0.3, 1000.0)], config).unwrap();
+    let mut state = model.initial_state();
+    let mut scratch = model.scratch();
+    let err = model
+        .run(&mut state, &mut scratch, 100_000, |_, _| {})
+        .unwrap_err();
+    let SolverError::InvertedElement {
+        kind,
+        element,
+        time,
+        jacobian,
+    } = err
+    else {
+        panic!("unexpected {err:?}")
+    };
+    assert_eq!((kind, element), (ElementKind::Tet4, 1));
+    assert!(jacobian <= 0.0);
+    // J = 1 − 20 t / 0.01 reaches 0 at t = 0.5 ms: found at the first step past it.
+    assert!(
+        time >= 5e-4 - 1e-12 && time < 5e-4 + 2.0 * model.dt(),
+        "t = {time}"
+    );
+}
+
+#[test]
 fn bad_input_is_named() {
     let mat = || vec![linear(1e5, 0.3, 1000.0)];
     let mut m = two_hex_mesh();
