@@ -21,6 +21,7 @@ const P: f64 = 10.0;
 const NR: usize = 8;
 const NT: usize = 16;
 const T: f64 = 0.002;
+const ALPHA: f64 = 0.2;
 
 fn exact() -> f64 {
     let k = RATIO * G;
@@ -42,8 +43,10 @@ fn annulus_nodes() -> Vec<[f64; 3]> {
         .collect()
 }
 
-/// Mean inner-wall radial displacement of the static solution.
-fn solve(mesh: Mesh, config: SolverConfig) -> f64 {
+/// Mean inner-wall radial displacement of the static solution, and the RMS deviation of the
+/// tetrahedra's mean stress from the exact, uniform plane-strain value 2(1 + ν)A/3,
+/// A = p a²/(b² − a²), relative to it (the checkerboard measure).
+fn solve(mesh: Mesh, config: SolverConfig) -> (f64, f64, f64) {
     let n = [NR, NT, 1];
     let nodes = mesh.nodes.clone();
     let model = Model::new(mesh, vec![linear_kg(RATIO * G, G, 1000.0)], config).unwrap();
@@ -112,6 +115,35 @@ fn solve(mesh: Mesh, config: SolverConfig) -> f64 {
     for (r, &d) in free.iter().enumerate() {
         full[d] = u[r];
     }
+    // Stresses of the linearised problem: evaluate at a scaled-down copy of the solution
+    // (the SVK material adds K·O(|∇u|²) to the pressure at full size) and scale back.
+    let scale = 1e-4;
+    for (m, u) in state.displacement.iter_mut().enumerate() {
+        *u = [full[3 * m], full[3 * m + 1], full[3 * m + 2]].map(|c| c * scale);
+    }
+    model.internal_forces(&mut state, &mut scratch).unwrap();
+    let k = RATIO * G;
+    let nu = (3.0 * k - 2.0 * G) / (2.0 * (3.0 * k + G));
+    let mean_exact = 2.0 * (1.0 + nu) * P * A * A / (B * B - A * A) / 3.0;
+    let nt = model.mesh().tet.len();
+    let dev = (0..nt)
+        .map(|e| {
+            let s = scratch.tet_stress(e);
+            ((s[0] + s[1] + s[2]) / (3.0 * scale) - mean_exact).powi(2)
+        })
+        .sum::<f64>();
+    let avg = (0..nt)
+        .map(|e| {
+            let s = scratch.tet_stress(e);
+            (s[0] + s[1] + s[2]) / (3.0 * scale)
+        })
+        .sum::<f64>()
+        / nt.max(1) as f64;
+    let rms = if nt > 0 {
+        (dev / nt as f64).sqrt() / mean_exact
+    } else {
+        0.0
+    };
     let mut sum = 0.0;
     let mut cnt = 0.0;
     for k in 0..=1 {
@@ -123,7 +155,7 @@ fn solve(mesh: Mesh, config: SolverConfig) -> f64 {
             cnt += 1.0;
         }
     }
-    sum / cnt
+    (sum / cnt, rms, avg / mean_exact)
 }
 
 fn tet_mesh() -> Mesh {
@@ -139,21 +171,28 @@ fn tet_mesh() -> Mesh {
 #[test]
 fn nodal_pressure_tet4_does_not_lock_plain_tet4_does() {
     let ur = exact();
-    let anp = solve(
+    let (anp, anp_rms, anp_avg) = solve(
         tet_mesh(),
         SolverConfig {
             tet: TetFormulation::AverageNodalPressure { alpha: 0.0 },
             ..SolverConfig::default()
         },
     );
-    let plain = solve(
+    let (blend, blend_rms, _) = solve(
+        tet_mesh(),
+        SolverConfig {
+            tet: TetFormulation::AverageNodalPressure { alpha: ALPHA },
+            ..SolverConfig::default()
+        },
+    );
+    let (plain, plain_rms, plain_avg) = solve(
         tet_mesh(),
         SolverConfig {
             tet: TetFormulation::Plain,
             ..SolverConfig::default()
         },
     );
-    let hex = {
+    let (hex, _, _) = {
         let h = block::hexahedra([NR, NT, 1]);
         solve(
             Mesh {
@@ -172,10 +211,33 @@ fn nodal_pressure_tet4_does_not_lock_plain_tet4_does() {
         100.0 * (plain / ur - 1.0),
         100.0 * (hex / ur - 1.0)
     );
+    println!(
+        "  ANP α = {ALPHA}: {blend:.6e} ({:.2} %); element mean stress: average / exact = \
+         {anp_avg:.3} (ANP), {plain_avg:.3} (plain); RMS deviation / exact: ANP {:.0} %, \
+         ANP α = {ALPHA} {:.0} %, plain {:.0} %",
+        100.0 * (blend / ur - 1.0),
+        100.0 * anp_rms,
+        100.0 * blend_rms,
+        100.0 * plain_rms
+    );
     assert!(
         (anp / ur - 1.0).abs() < 0.05,
         "ANP tet4 {anp} vs exact {ur}"
     );
+    // The pressure level is right with nodal pressure, wrong with plain tet4; element
+    // pressures still oscillate around it (equal-order nodal pressure is not inf–sup
+    // stable), less than with plain tet4. This is reported, not hidden.
+    assert!(
+        (anp_avg - 1.0).abs() < 0.1,
+        "ANP mean pressure level {anp_avg}"
+    );
+    assert!(
+        plain_rms > 3.0 * anp_rms,
+        "plain {plain_rms} vs ANP {anp_rms}"
+    );
+    // The blend puts α K back on the element's own volume change: at K/G = 26 000 even
+    // α = 0.2 locks again (α must be ≪ G/K to keep the benefit).
+    assert!(blend < anp, "blend {blend} vs ANP {anp}");
     // Plain tet4 is too stiff by an order of magnitude more than ANP on this mesh (26 % here;
     // the Kuhn pattern leaves it some volume-preserving modes, so it does not lock fully).
     assert!(plain < 0.85 * ur, "plain tet4 should lock: {plain} vs {ur}");

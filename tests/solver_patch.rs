@@ -62,6 +62,22 @@ fn check_patch(mesh: Mesh, config: SolverConfig) {
             }
         }
     }
+    // Every element carries the exact uniform stress.
+    let want = headmodel::material::tensor::to_sym6(&sigma);
+    let n_el = hex.len() + tet.len();
+    for e in 0..n_el {
+        let got = if e < hex.len() {
+            scratch.hex_stress(e)
+        } else {
+            scratch.tet_stress(e - hex.len())
+        };
+        for k in 0..6 {
+            assert!(
+                (got[k] - want[k]).abs() < 1e-9 * sigma.norm(),
+                "element {e}: {got:?} vs {want:?}"
+            );
+        }
+    }
     let scale = sigma.norm() * SIZE[0] * SIZE[1] / 9.0;
     let fint = scratch.internal();
     for n in 0..nodes.len() {

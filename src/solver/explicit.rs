@@ -17,7 +17,12 @@
 //! (J_e/J̄) times the element's own. At small strain this is exactly Bonet–Burton
 //! (element pressure = mean of the nodal pressures K(J_s − 1)), an energy-consistent scheme
 //! with one volumetric constraint per node instead of per element: no volumetric locking.
-//! α = 0 is pure nodal averaging.
+//! α = 0 is pure nodal averaging. Verified (tests/solver_locking.rs, Lamé cylinder at
+//! K/G = 26 000): displacement within 2 % where plain tet4 is 26 % too stiff, and the mean
+//! pressure level right to 4 %; but the element pressures oscillate about it (RMS ≈ 3× the
+//! exact value; equal-order nodal pressure is not inf–sup stable), and the blend does not
+//! cure it at this ratio: α K re-imposes the element constraint, so α = 0.2 locks again
+//! (α must be ≪ G/K). A pressure stabilisation is not implemented.
 //!
 //! **Mass and time step.** Row-sum lumped mass m_I = Σ_e ρ_e V0_e / n_e (kg). Element stable
 //! step Δt_e = L_e / c_e (s), c = sqrt((K + 4G/3)/ρ) from the material, L the characteristic
@@ -57,6 +62,7 @@ use serde::{Deserialize, Serialize};
 
 use super::error::{invalid, ElementKind, SolverError};
 use super::{hex8, tet4};
+use crate::material::tensor::{to_sym6, Sym6};
 use crate::material::{PointState, Solid, SolidMaterial, StepFactors};
 
 /// Elements per parallel work item.
@@ -225,6 +231,13 @@ const NO_FAIL: Fail = Fail {
     inverted: false,
 };
 
+/// Per-element record of the last force evaluation: first failure, Cauchy stress.
+#[derive(Debug, Clone, Copy, PartialEq)]
+struct ElemRecord {
+    fail: Fail,
+    stress: Sym6,
+}
+
 /// Buffers reused by every step (allocated once by [`Model::scratch`]; not part of the state).
 #[derive(Debug, Clone)]
 pub struct Scratch {
@@ -232,7 +245,7 @@ pub struct Scratch {
     internal: Vec<[f64; 3]>,
     external: Vec<[f64; 3]>,
     hex_hourglass: Vec<f64>,
-    fail: Vec<Fail>,
+    elem: Vec<ElemRecord>,
     tet_volume: Vec<f64>,
     slot_volume: Vec<f64>,
     node_energy: Vec<[f64; 3]>,
@@ -247,6 +260,16 @@ impl Scratch {
     /// Internal nodal forces f^int (N) of the last force evaluation.
     pub fn internal(&self) -> &[[f64; 3]] {
         &self.internal
+    }
+    /// Cauchy stress σ (Pa, [`Sym6`] order `[xx, yy, zz, yz, xz, xy]`) of hexahedron `e` at
+    /// the last force evaluation (zero for an inverted element).
+    pub fn hex_stress(&self, e: usize) -> Sym6 {
+        self.elem[e].stress
+    }
+    /// Cauchy stress σ (Pa, [`Sym6`] order) of tetrahedron `e` at the last force evaluation;
+    /// with nodal pressure it is the stress at F̄ (its pressure is the averaged one).
+    pub fn tet_stress(&self, e: usize) -> Sym6 {
+        self.elem[self.hex_hourglass.len() + e].stress
     }
     /// Stored hourglass energy ½ k Σ q² (J) of each hexahedron at the last evaluation.
     pub fn hex_hourglass_energy(&self) -> &[f64] {
@@ -689,7 +712,13 @@ impl Model {
             internal: vec![[0.0; 3]; nn],
             external: vec![[0.0; 3]; nn],
             hex_hourglass: vec![0.0; nh],
-            fail: vec![NO_FAIL; nh + nt],
+            elem: vec![
+                ElemRecord {
+                    fail: NO_FAIL,
+                    stress: [0.0; 6],
+                };
+                nh + nt
+            ],
             tet_volume: vec![0.0; nt],
             slot_volume: vec![0.0; self.slot_v0.len()],
             node_energy: vec![[0.0; 3]; nn],
@@ -728,7 +757,7 @@ impl Model {
         v: &[[f64; 3]],
         point: &mut PointState,
         out: &mut [[f64; 3]],
-    ) -> (f64, f64, bool) {
+    ) -> (f64, f64, bool, Sym6) {
         let conn = &self.mesh.hex[e];
         let ue = gather(conn, u);
         let ve = gather(conn, v);
@@ -744,7 +773,7 @@ impl Model {
         let j = (vol / self.hex_v0[e]).min(f.determinant());
         if !is_positive(j) {
             out.fill([0.0; 3]);
-            return (0.0, j, true);
+            return (0.0, j, true, [0.0; 6]);
         }
         let b: [[f64; 3]; 8] = d.map(|di| di.map(|c| c / vol));
         let l = grad(&ve, &b);
@@ -761,7 +790,7 @@ impl Model {
                 }
             }
         }
-        (ehg, j, finite_block(out))
+        (ehg, j, finite_block(out), to_sym6(&sigma))
     }
 
     /// Current coordinates, displacements and velocities of tetrahedron `e`.
@@ -789,14 +818,14 @@ impl Model {
         jbar: Option<f64>,
         point: &mut PointState,
         out: &mut [[f64; 3]],
-    ) -> (f64, bool) {
+    ) -> (f64, bool, Sym6) {
         let [x, ue, ve] = self.tet_fields(e, u, v);
         let (d, vol) = tet4::volume_derivatives(&x);
         let j = vol / self.tet_v0[e];
         let jb = jbar.unwrap_or(j);
         if !is_positive(j) || !is_positive(jb) {
             out.fill([0.0; 3]);
-            return (j.min(jb), true);
+            return (j.min(jb), true, [0.0; 6]);
         }
         let mut f = grad(&ue, &self.tet_b0[e]);
         f += Matrix3::identity();
@@ -808,7 +837,7 @@ impl Model {
         let m = self.mesh.tet_material[e] as usize;
         let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
         stress_forces(&sigma, &d, out);
-        (j, finite_block(out))
+        (j, finite_block(out), to_sym6(&sigma))
     }
 
     /// Internal nodal forces f^int (N) at the state's displacement (into
@@ -830,8 +859,10 @@ impl Model {
         let u = &state.displacement[..];
         let v = &state.velocity[..];
         let (hex_force, tet_force) = scratch.elem_force.split_at_mut(8 * nh);
-        let (hex_fail, tet_fail) = scratch.fail.split_at_mut(nh);
-        let mark = |fl: &mut Fail, j: f64, finite: bool| {
+        let (hex_fail, tet_fail) = scratch.elem.split_at_mut(nh);
+        let mark = |rec: &mut ElemRecord, j: f64, finite: bool, stress: Sym6| {
+            rec.stress = stress;
+            let fl = &mut rec.fail;
             if fl.step == u64::MAX && (!is_positive(j) || !finite) {
                 *fl = Fail {
                     step: n_step,
@@ -849,9 +880,10 @@ impl Model {
             .for_each(|(c, (((fc, pc), hc), flc))| {
                 for (k, p) in pc.iter_mut().enumerate() {
                     let e = c * CHUNK + k;
-                    let (ehg, j, finite) = self.hex_element(e, u, v, p, &mut fc[8 * k..8 * k + 8]);
+                    let (ehg, j, finite, st) =
+                        self.hex_element(e, u, v, p, &mut fc[8 * k..8 * k + 8]);
                     hc[k] = ehg;
-                    mark(&mut flc[k], j, finite);
+                    mark(&mut flc[k], j, finite, st);
                 }
             });
         match self.config.tet {
@@ -864,9 +896,9 @@ impl Model {
                     .for_each(|(c, ((fc, pc), flc))| {
                         for (k, p) in pc.iter_mut().enumerate() {
                             let e = c * CHUNK + k;
-                            let (j, finite) =
+                            let (j, finite, st) =
                                 self.tet_element(e, u, v, None, p, &mut fc[4 * k..4 * k + 4]);
-                            mark(&mut flc[k], j, finite);
+                            mark(&mut flc[k], j, finite, st);
                         }
                     });
             }
@@ -913,9 +945,9 @@ impl Model {
                                     + sj[s[2] as usize]
                                     + sj[s[3] as usize]);
                             let jb = (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e];
-                            let (j, finite) =
+                            let (j, finite, st) =
                                 self.tet_element(e, u, v, Some(jb), p, &mut fc[4 * k..4 * k + 4]);
-                            mark(&mut flc[k], j, finite);
+                            mark(&mut flc[k], j, finite, st);
                         }
                     });
             }
@@ -1016,7 +1048,7 @@ impl Model {
     pub fn check(&self, state: &SolverState, scratch: &Scratch) -> Result<(), SolverError> {
         let nh = self.mesh.hex.len();
         let mut first: Option<(usize, Fail)> = None;
-        for (i, f) in scratch.fail.iter().enumerate() {
+        for (i, f) in scratch.elem.iter().map(|r| &r.fail).enumerate() {
             if f.step != u64::MAX && first.is_none_or(|(_, g)| f.step < g.step) {
                 first = Some((i, *f));
             }
