@@ -9,6 +9,29 @@
 //! - [`block`]: structured block meshes for tests and benchmarks.
 //!
 //! Units: SI (m, kg, s, N, Pa, J). The formulas are in each module's documentation.
+//!
+//! ```
+//! use headmodel::material::{Material, MaterialLibrary};
+//! use headmodel::solver::{block, Mesh, Model, SolverConfig};
+//!
+//! let lib = MaterialLibrary::default();
+//! let Material::Solid(brain) = lib.get("brain_white").unwrap().clone() else { panic!() };
+//! let n = [4, 4, 4];
+//! let hex = block::hexahedra(n);
+//! let mesh = Mesh {
+//!     nodes: block::nodes(n, [0.004; 3]), // 1 mm cubes
+//!     hex_material: vec![0; hex.len()],
+//!     hex,
+//!     ..Mesh::default()
+//! };
+//! let model = Model::new(mesh, vec![brain], SolverConfig::default()).unwrap();
+//! let mut state = model.initial_state();
+//! let mut scratch = model.scratch();
+//! // 100 steps with a 1 N push in +x on node 0.
+//! model.run(&mut state, &mut scratch, 100, |_t, f| f[0] = [1.0, 0.0, 0.0]).unwrap();
+//! assert_eq!(state.step, 100);
+//! assert!(state.energies.balance_error_percent() < 1e-6);
+//! ```
 
 pub mod block;
 pub mod error;
