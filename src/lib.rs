@@ -13,3 +13,4 @@ pub mod image;
 pub mod material;
 pub mod mesh;
 pub mod plot;
+pub mod solver;
