@@ -2,9 +2,13 @@
 
 use std::path::PathBuf;
 
-use super::{build_mesh, write_vtu, Merge, MeshError, MeshMethod, MeshOptions, MeshReport};
+use super::{
+    build_mesh, write_inp, write_k, write_msh, write_vtu, Merge, Mesh, MeshError, MeshMethod,
+    MeshOptions, MeshReport,
+};
 use crate::anatomy::{default_head, StructureTable};
 use crate::image::read_labels;
+use crate::material::MaterialLibrary;
 
 /// The meshing method on the command line.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
@@ -36,9 +40,14 @@ pub struct MeshArgs {
     /// Merge structures: "key1,key2=target" (repeatable).
     #[arg(long = "merge")]
     pub merges: Vec<String>,
-    /// Output VTU file.
+    /// Output file; the extension picks the format: .vtu (ParaView), .msh (Gmsh 4.1),
+    /// .inp (Abaqus), .k (LS-DYNA keyword).
     #[arg(long, default_value = "out/head.vtu")]
     pub out: PathBuf,
+    /// Material library override (JSON, layout of resources/materials.json) for the .inp
+    /// and .k exports; default: the embedded library.
+    #[arg(long)]
+    pub materials: Option<PathBuf>,
     /// Print the full report (quality, per-structure volumes, membranes, warnings).
     #[arg(long)]
     pub report: bool,
@@ -97,12 +106,67 @@ pub fn parse_merge(s: &str) -> Result<Merge, MeshError> {
 pub struct MeshRun {
     /// The report.
     pub report: MeshReport,
-    /// The VTU written.
+    /// The file written.
     pub out: PathBuf,
 }
 
-/// Run `headmodel mesh`: read the volumes, mesh, write the VTU.
+/// The export formats, by file extension.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ExportFormat {
+    /// `.vtu`: VTK XML unstructured grid.
+    Vtu,
+    /// `.msh`: Gmsh MSH 4.1 ASCII.
+    Msh,
+    /// `.inp`: Abaqus input file.
+    Inp,
+    /// `.k` (or `.key`, `.dyn`): LS-DYNA keyword file.
+    K,
+}
+
+/// The export format of `path` from its extension (case-insensitive); an error names the
+/// path and the accepted extensions.
+pub fn export_format(path: &std::path::Path) -> Result<ExportFormat, MeshError> {
+    let ext = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .map(|e| e.to_ascii_lowercase());
+    match ext.as_deref() {
+        Some("vtu") => Ok(ExportFormat::Vtu),
+        Some("msh") => Ok(ExportFormat::Msh),
+        Some("inp") => Ok(ExportFormat::Inp),
+        Some("k") | Some("key") | Some("dyn") => Ok(ExportFormat::K),
+        _ => Err(MeshError::InvalidOption {
+            name: "--out".into(),
+            reason: format!(
+                "{}: unknown output extension (expected .vtu, .msh, .inp or .k)",
+                path.display()
+            ),
+        }),
+    }
+}
+
+/// Write `mesh` to `path` in the format of its extension ([`export_format`]); `library`
+/// gives the materials and membrane thicknesses of the .inp and .k exports.
+pub fn write_mesh(
+    path: &std::path::Path,
+    mesh: &Mesh,
+    library: &MaterialLibrary,
+) -> Result<(), MeshError> {
+    match export_format(path)? {
+        ExportFormat::Vtu => write_vtu(path, mesh),
+        ExportFormat::Msh => write_msh(path, mesh),
+        ExportFormat::Inp => write_inp(path, mesh, library),
+        ExportFormat::K => write_k(path, mesh, library),
+    }
+}
+
+/// Run `headmodel mesh`: read the volumes, mesh, write the file of `--out`.
 pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
+    export_format(&args.out)?;
+    let library = match &args.materials {
+        Some(p) => MaterialLibrary::from_file(p)?,
+        None => MaterialLibrary::default(),
+    };
     let mut opts = match &args.options {
         Some(p) => {
             let text = std::fs::read_to_string(p).map_err(|source| MeshError::Io {
@@ -149,7 +213,7 @@ pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
             source,
         })?;
     }
-    write_vtu(&args.out, &mesh)?;
+    write_mesh(&args.out, &mesh, &library)?;
     Ok(MeshRun {
         report,
         out: args.out.clone(),
@@ -174,5 +238,27 @@ mod tests {
         assert_eq!(m.from, ["cerebrum_grey_matter", "cerebrum_white_matter"]);
         assert_eq!(m.to, "brain");
         assert!(parse_merge("a,b").is_err() && parse_merge("=b").is_err());
+    }
+
+    #[test]
+    fn output_extension_picks_the_format() {
+        use std::path::Path;
+        assert_eq!(
+            export_format(Path::new("a/h.vtu")).unwrap(),
+            ExportFormat::Vtu
+        );
+        assert_eq!(
+            export_format(Path::new("h.MSH")).unwrap(),
+            ExportFormat::Msh
+        );
+        assert_eq!(
+            export_format(Path::new("h.inp")).unwrap(),
+            ExportFormat::Inp
+        );
+        assert_eq!(export_format(Path::new("h.k")).unwrap(), ExportFormat::K);
+        for bad in ["h.stl", "h", "h.vtk"] {
+            let e = export_format(Path::new(bad)).unwrap_err().to_string();
+            assert!(e.contains("--out") && e.contains(bad), "{e}");
+        }
     }
 }

@@ -16,16 +16,24 @@
 //! * a [`MeshReport`]: counts, quality (scaled Jacobian, edge aspect ratio), per-structure
 //!   mesh volume against image volume, membranes, warnings.
 //!
-//! [`write_vtu`] exports the mesh for ParaView (and meshio).
+//! Exports: [`write_vtu`] (ParaView, meshio), [`write_msh`] (Gmsh MSH 4.1 with physical
+//! groups), [`write_inp`] (Abaqus, with the Table A1 materials and sections) and
+//! [`write_k`] (LS-DYNA keyword: geometry, parts, sections, sets, linear materials only).
 
+pub mod abaqus;
 pub mod cli;
+pub mod gmsh;
 mod hex;
+pub mod lsdyna;
 pub mod model;
 pub mod options;
 pub mod quality;
 pub mod vtu;
 
+pub use abaqus::write_inp;
+pub use gmsh::write_msh;
 pub use hex::{estimate_memory, MemoryEstimate};
+pub use lsdyna::write_k;
 pub use model::{
     hex8_volume, quad_normal_area, Facet, InterfaceSurface, Mesh, NamedSet, Shell, Solids,
     HEX8_CORNERS, HEX8_FACES,
