@@ -36,8 +36,8 @@ fn sample() -> Mesh {
         Volume::new([5, 2, 2], axis_aligned_affine([MM; 3], [0.0; 3]), 0u8).unwrap();
     for k in 0..2 {
         for j in 0..2 {
-            for i in 0..5 {
-                v.set(i, j, k, if (i, j, k) == (4, 1, 1) { fs } else { ids[i] });
+            for (i, &si) in ids.iter().enumerate() {
+                v.set(i, j, k, if (i, j, k) == (4, 1, 1) { fs } else { si });
             }
         }
     }
@@ -381,7 +381,7 @@ fn gmsh_blocks_and_physical_groups() {
         .collect();
     assert_eq!(&head[1..], [54, 1, 54]);
     let mut i = n + 2;
-    let mut seen = vec![false; 54];
+    let mut seen = [false; 54];
     for _ in 0..head[0] {
         let h: Vec<usize> = lines[i].split(' ').map(|t| t.parse().unwrap()).collect();
         assert_eq!((h[0], h[2]), (3, 0));
