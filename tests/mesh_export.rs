@@ -591,3 +591,56 @@ fn file_writers_name_the_path_on_error_and_match_the_streams() {
         .unwrap()
         .contains("*MEMBRANE SECTION, ELSET=sclera, MATERIAL=optic\n1e-3\n"));
 }
+
+/// Counts the bytes written.
+struct Count(usize);
+
+impl std::io::Write for Count {
+    fn write(&mut self, b: &[u8]) -> std::io::Result<usize> {
+        self.0 += b.len();
+        Ok(b.len())
+    }
+    fn flush(&mut self) -> std::io::Result<()> {
+        Ok(())
+    }
+}
+
+/// 512 000 hexahedra (80³ voxels: a skull-table shell around white matter): each export
+/// streams through a `BufWriter` well within a generous bound (the timings are printed;
+/// run with `--nocapture` to see them).
+#[test]
+fn exports_of_half_a_million_elements_stream_quickly() {
+    let n = 80;
+    let (st, wm) = (id("skull_table"), id("cerebrum_white_matter"));
+    let mut v: LabelVolume =
+        Volume::new([n; 3], axis_aligned_affine([MM; 3], [0.0; 3]), 0u8).unwrap();
+    for k in 0..n {
+        for j in 0..n {
+            for i in 0..n {
+                let edge = [i, j, k].iter().any(|&c| c < 3 || c >= n - 3);
+                v.set(i, j, k, if edge { st } else { wm });
+            }
+        }
+    }
+    let mut o = MeshOptions::with_element_size(MM);
+    o.membranes = Some(vec!["dura_mater".into()]);
+    let (m, _) = build_mesh(&v, None, &StructureTable::default_table(), &o).unwrap();
+    assert_eq!(m.solids.len(), 512_000);
+    assert_eq!(m.shells.len(), 6 * 74 * 74);
+    let lib = MaterialLibrary::default();
+    for fmt in ["msh", "inp", "k"] {
+        let t = std::time::Instant::now();
+        let mut w = std::io::BufWriter::new(Count(0));
+        match fmt {
+            "msh" => write_msh_to(&mut w, &m).unwrap(),
+            "inp" => write_inp_to(&mut w, &m, &lib).unwrap(),
+            _ => write_k_to(&mut w, &m, &lib).unwrap(),
+        }
+        let bytes = w.into_inner().map_err(|_| ()).unwrap().0;
+        let s = t.elapsed().as_secs_f64();
+        println!("{fmt}: {:.1} MB in {s:.2} s", bytes as f64 / 1e6);
+        // At least the connectivity: 8 node ids of ≥ 1 digit and a separator per hex.
+        assert!(bytes > 512_000 * 16, "{fmt}: {bytes}");
+        assert!(s < 30.0, "{fmt}: {s} s");
+    }
+}
