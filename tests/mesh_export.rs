@@ -156,6 +156,48 @@ fn abaqus_elements_sets_surface_and_sections() {
     assert_eq!(param(&surf.0, "NAME"), Some("exterior"));
     assert_eq!(surf.1.len(), 6);
     assert_eq!(surf.1[2], "exterior_S3, S3");
+    // Interface surfaces on the lower-id side: skull table | white matter on the +x faces
+    // (S4) of the 4 skull elements; frontal sinus | venous sinuses on S3 and S1 of the one
+    // sinus element.
+    let surfaces: Vec<(String, Vec<String>)> = b
+        .iter()
+        .filter(|(k, _)| k.starts_with("*SURFACE"))
+        .map(|(k, d)| (param(k, "NAME").unwrap().to_string(), d.clone()))
+        .collect();
+    let names: Vec<&str> = surfaces.iter().map(|(n, _)| n.as_str()).collect();
+    assert_eq!(
+        names,
+        [
+            "exterior",
+            "if_skull_table__cerebrum_white_matter",
+            "if_frontal_sinus__optic_nerves",
+            "if_frontal_sinus__venous_sinuses",
+            "if_cerebrum_white_matter__eyes",
+            "if_eyes__optic_nerves",
+            "if_optic_nerves__venous_sinuses",
+        ]
+    );
+    assert_eq!(
+        surfaces[1].1,
+        ["if_skull_table__cerebrum_white_matter_S4, S4"]
+    );
+    assert_eq!(
+        surfaces[3].1,
+        [
+            "if_frontal_sinus__venous_sinuses_S1, S1",
+            "if_frontal_sinus__venous_sinuses_S3, S3"
+        ]
+    );
+    let elset = |name: &str| {
+        b.iter()
+            .find(|(k, _)| k.starts_with("*ELSET") && param(k, "ELSET") == Some(name))
+            .map(|(_, d)| nums(d))
+            .unwrap()
+    };
+    assert_eq!(elset("if_skull_table__cerebrum_white_matter_S4").len(), 4);
+    assert_eq!(elset("if_optic_nerves__venous_sinuses_S4").len(), 3);
+    let fs_el = m.element_set("frontal_sinus").unwrap().ids[0] as f64 + 1.0;
+    assert_eq!(elset("if_frontal_sinus__optic_nerves_S6"), [fs_el]);
     // Solid sections: one per structure with its library material; the TI ones oriented.
     let sections: Vec<(String, String, Option<String>)> = b
         .iter()

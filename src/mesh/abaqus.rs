@@ -45,7 +45,13 @@
 //!   `<membrane>_nx|_ny|_nz`, each with an orientation whose rotation axis (local 3) is
 //!   that global axis, so Abaqus's projection onto the shell surface is well defined.
 //!
-//! Not exported: the interfaces between structures (the mesh has them as facet lists).
+//! * Interfaces: per structure pair `a < b` with facets, `*ELSET, ELSET=if_<a>__<b>_S<k>`
+//!   and `*SURFACE, TYPE=ELEMENT, NAME=if_<a>__<b>` on the faces of the `a` side (keys,
+//!   not ids), for ties or contact.
+//!
+//! Elements of a transversely isotropic structure without a material axis (none in a
+//! mesh built by [`super::build_mesh`]) take the distribution's default line: global axes,
+//! local 3 = +z.
 //! Set and label lines carry at most 16 values (Abaqus's limit).
 
 use std::collections::BTreeMap;
@@ -392,6 +398,36 @@ fn write_inp_parts<W: Write>(
         writeln!(w, "*SURFACE, TYPE=ELEMENT, NAME=exterior")?;
         for k in faces_used {
             writeln!(w, "exterior_S{k}, S{k}")?;
+        }
+    }
+    // Interface surfaces: the facets on the lower-id side, per face label.
+    let mut key_of = [""; 256];
+    for p in solids {
+        key_of[mesh.structure[p.ids[0] as usize] as usize] = p.name;
+    }
+    for itf in &mesh.interfaces {
+        if itf.facets.is_empty() {
+            continue;
+        }
+        let name = format!("if_{}__{}", key_of[itf.a as usize], key_of[itf.b as usize]);
+        let mut by_face: [Vec<u32>; 6] = Default::default();
+        for f in &itf.facets {
+            by_face[f.face as usize].push(f.element);
+        }
+        let mut used = Vec::new();
+        for (k, list) in by_face.iter_mut().enumerate() {
+            if list.is_empty() {
+                continue;
+            }
+            list.sort_unstable();
+            list.dedup();
+            writeln!(w, "*ELSET, ELSET={name}_S{}", k + 1)?;
+            labels(w, list.iter().map(|&e| e as u64 + 1))?;
+            used.push(k + 1);
+        }
+        writeln!(w, "*SURFACE, TYPE=ELEMENT, NAME={name}")?;
+        for k in used {
+            writeln!(w, "{name}_S{k}, S{k}")?;
         }
     }
     // Materials, each used key once.

@@ -91,6 +91,10 @@ def test_abaqus_eye_in_a_box(tmp_path):
         "eyes": 27,
         "sclera": 54,
         **{f"exterior_S{i}": 25 for i in range(1, 7)},
+        # The soft-tissue | eye interface on the soft-tissue side (lower id): the 9
+        # elements against each of the eye's three inner faces, on their −z (S1), −y (S3)
+        # and −x (S6) faces.
+        **{f"if_soft_tissue__eyes_S{i}": 9 for i in (1, 3, 6)},
     }
     # Node sets: soft tissue touches all but the 3³ nodes inside the eye's corner, the
     # eye has 4³ nodes, the sclera the 4³ − 2³ on the eye's surface.
@@ -98,6 +102,7 @@ def test_abaqus_eye_in_a_box(tmp_path):
     np.testing.assert_allclose(hex_volumes(m), 1e-9, rtol=1e-9)
     text = out.read_text()
     assert "*SURFACE, TYPE=ELEMENT, NAME=exterior" in text
+    assert "*SURFACE, TYPE=ELEMENT, NAME=if_soft_tissue__eyes\nif_soft_tissue__eyes_S1, S1\n" in text
     assert "*MATERIAL, NAME=skin_soft_tissue" in text and "*MATERIAL, NAME=csf" in text
     assert "*MEMBRANE SECTION, ELSET=sclera, MATERIAL=optic\n8e-4\n" in text
 
