@@ -592,6 +592,20 @@ fn lsdyna_nodes_elements_parts_sets_and_linear_materials() {
             (d[0].clone(), n)
         })
         .collect();
+    // The exterior segment set: one segment per exterior facet, outward node order.
+    let seg = &kw
+        .iter()
+        .find(|(k, _)| k == "*SET_SEGMENT_TITLE")
+        .unwrap()
+        .1;
+    assert_eq!((seg[0].as_str(), seg[1].trim()), ("exterior", "1"));
+    assert_eq!(seg.len() - 2, 48);
+    for (l, f) in seg[2..].iter().zip(&m.exterior) {
+        let ids: Vec<u32> = fields(l, 10).iter().map(|s| s.parse().unwrap()).collect();
+        assert_eq!(ids, f.nodes.map(|n| n + 1));
+        let (nrm, _) = headmodel::mesh::quad_normal_area(f.nodes.map(|i| m.nodes[i as usize]));
+        assert_eq!(nrm, f.normal);
+    }
     assert_eq!(sets.len(), m.node_sets.len());
     for s in &m.node_sets {
         assert_eq!(sets[&s.name], s.ids.len(), "{}", s.name);

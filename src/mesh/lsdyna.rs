@@ -15,6 +15,8 @@
 //!   library's membrane thickness.
 //! * `*SET_NODE_LIST_TITLE` per structure node set and user region (title = name, SID =
 //!   1-based set index), eight node ids a card.
+//! * `*SET_SEGMENT_TITLE` `exterior` (SID 1): one segment per exterior facet, nodes
+//!   counter-clockwise seen from outside (right-hand normal outward).
 //! * Materials: **only the linear elastic ones are exported** (`*MAT_ELASTIC`: MID, RO,
 //!   E, PR). Ogden, neo-Hookean, transversely isotropic, ideal gas and membrane materials
 //!   are NOT exported: their conventions differ from the library's Abaqus forms (LS-DYNA's
@@ -214,6 +216,15 @@ fn write_k_body<W: Write>(
         writeln!(w, "*SET_NODE_LIST_TITLE\n{}\n{:>10}", s.name, i + 1)?;
         for chunk in s.ids.chunks(8) {
             for &n in chunk {
+                write!(w, "{:>10}", n as u64 + 1)?;
+            }
+            writeln!(w)?;
+        }
+    }
+    if !mesh.exterior.is_empty() {
+        writeln!(w, "*SET_SEGMENT_TITLE\nexterior\n{:>10}", 1)?;
+        for f in &mesh.exterior {
+            for n in f.nodes {
                 write!(w, "{:>10}", n as u64 + 1)?;
             }
             writeln!(w)?;
