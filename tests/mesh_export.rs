@@ -700,3 +700,25 @@ fn exports_of_half_a_million_elements_stream_quickly() {
         assert!(s < 30.0, "{fmt}: {s} s");
     }
 }
+
+#[test]
+fn region_names_that_are_not_abaqus_labels_are_refused() {
+    let mut m = sample();
+    m.region_node_sets.push(headmodel::mesh::NamedSet {
+        name: "top region".into(),
+        ids: vec![0],
+    });
+    let e = write_inp_to(&mut Vec::new(), &m, &MaterialLibrary::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("\"top region\"") && e.contains("Abaqus label"),
+        "{e}"
+    );
+    m.region_node_sets[0].name = "top_region".into();
+    let mut buf = Vec::new();
+    write_inp_to(&mut buf, &m, &MaterialLibrary::default()).unwrap();
+    assert!(String::from_utf8(buf)
+        .unwrap()
+        .contains("*NSET, NSET=top_region\n1\n"));
+}

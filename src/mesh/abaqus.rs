@@ -106,6 +106,17 @@ fn parts<'a>(
         .filter(|s| !s.ids.is_empty())
         .map(get)
         .collect::<Result<Vec<_>, _>>()?;
+    for s in mesh.node_sets.iter().chain(&mesh.region_node_sets) {
+        if !is_abaqus_label(&s.name) {
+            return Err(MeshError::InvalidOption {
+                name: "node_regions".into(),
+                reason: format!(
+                    "set name \"{}\" is not a valid Abaqus label (a letter, then letters, digits or _; at most 80 characters)",
+                    s.name
+                ),
+            });
+        }
+    }
     for p in &shells {
         if library.membrane_thickness(p.name).is_none() {
             return Err(material_error(
@@ -115,6 +126,15 @@ fn parts<'a>(
         }
     }
     Ok((solids, shells))
+}
+
+/// Whether `name` is a plain Abaqus label: an ASCII letter, then ASCII letters, digits or
+/// `_`, at most 80 characters (structure keys are; user region names must be).
+pub fn is_abaqus_label(name: &str) -> bool {
+    let mut c = name.chars();
+    name.len() <= 80
+        && c.next().is_some_and(|f| f.is_ascii_alphabetic())
+        && c.all(|x| x.is_ascii_alphanumeric() || x == '_')
 }
 
 /// Integer labels, at most 16 a line.
@@ -603,6 +623,16 @@ mod tests {
             for i in 0..3 {
                 assert!((c[i] - a[i]).abs() < 1e-15, "{a:?}");
             }
+        }
+    }
+
+    #[test]
+    fn abaqus_labels() {
+        for ok in ["skin", "a1_b", "Top_Region"] {
+            assert!(is_abaqus_label(ok), "{ok}");
+        }
+        for bad in ["", "1a", "_a", "my region", "a,b", "a=b", &"x".repeat(81)] {
+            assert!(!is_abaqus_label(bad), "{bad}");
         }
     }
 
