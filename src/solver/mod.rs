@@ -6,6 +6,8 @@
 //!   volumetric locking is in [`explicit`].
 //! - [`explicit`]: [`Mesh`], [`Model`] (set-up, masses, stable step, element loops, the
 //!   leapfrog step), [`SolverState`] (serde) and [`Scratch`].
+//! - [`from_mesh`]: the mesher's mesh and the material library to the solver's arrays.
+//! - [`loads`]: force patch and planar incident-wave (blast) pressure on the exterior.
 //! - [`block`]: structured block meshes for tests and benchmarks.
 //!
 //! Units: SI (m, kg, s, N, Pa, J). The formulas are in each module's documentation.
@@ -36,10 +38,14 @@
 pub mod block;
 pub mod error;
 pub mod explicit;
+pub mod from_mesh;
 pub mod hex8;
+pub mod loads;
 pub mod tet4;
 
 pub use error::{ElementKind, SolverError};
 pub use explicit::{
     Energies, Mesh, Model, Scratch, SolverConfig, SolverState, TetFormulation, VelocityConstraint,
 };
+pub use from_mesh::{from_mesh, ConversionSummary, SolverInput};
+pub use loads::{ForceHistory, ForcePatch, IncidentWave, LoadError, PressureHistory};

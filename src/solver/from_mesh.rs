@@ -1,0 +1,201 @@
+//! From the mesher's [`crate::mesh::Mesh`] to the solver's plain arrays.
+//!
+//! Every solid element's structure id is looked up in the [`StructureTable`] (id → key) and
+//! the key in the [`MaterialLibrary`] ([`MaterialLibrary::material_for_structure`]: key →
+//! material key and built material). One [`Solid`] is kept per *material key* used (so the
+//! skull tables of several structures sharing a key share one entry), in order of first
+//! use by ascending element index; each hexahedron gets the index of its material. Node
+//! coordinates and connectivity are copied unchanged (same node and element numbering, so
+//! the mesher's facets, sets and node indices stay valid for the solver).
+//!
+//! Transversely isotropic materials read their local axis 3 from the material point state:
+//! those elements get `PointState::with_axis(material_axis[e])` as their initial state
+//! ([`SolverInput::hex_points`], put into the state by [`SolverInput::into_model`]); an
+//! element of such a material without an axis is an error. Membrane shells are not
+//! converted (the solver has no shell element yet): they are counted per membrane
+//! structure in [`ConversionSummary::skipped_shells`]. A solid element whose structure maps
+//! to a membrane material is an error naming the structure.
+
+use std::collections::BTreeMap;
+
+use nalgebra::Vector3;
+
+use super::error::{invalid, SolverError};
+use super::explicit::{Mesh, Model, SolverConfig, SolverState};
+use crate::anatomy::StructureTable;
+use crate::material::{Material, MaterialLibrary, PointState, Solid};
+use crate::mesh;
+
+/// What the conversion did, per material and per skipped membrane.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct ConversionSummary {
+    /// Per material index: (material key, number of hexahedra, reference volume m³ as the
+    /// sum of the elements' trilinear volumes).
+    pub materials: Vec<(String, usize, f64)>,
+    /// Per structure key: number of solid elements.
+    pub structures: BTreeMap<String, usize>,
+    /// Per membrane structure key: number of shells skipped (not simulated).
+    pub skipped_shells: BTreeMap<String, usize>,
+    /// Elements given a local material axis (transversely isotropic materials).
+    pub elements_with_axis: usize,
+}
+
+impl ConversionSummary {
+    /// Total number of skipped shells.
+    pub fn skipped_shell_count(&self) -> usize {
+        self.skipped_shells.values().sum()
+    }
+}
+
+/// The solver's input built from a mesher mesh: plain-array mesh, materials, initial
+/// material point states, and a summary.
+#[derive(Debug, Clone)]
+pub struct SolverInput {
+    /// Nodes and hexahedra (same numbering as the mesher's mesh), material index per
+    /// hexahedron into [`Self::materials`].
+    pub mesh: Mesh,
+    /// One solid model per material key used.
+    pub materials: Vec<Solid>,
+    /// Material key of each entry of [`Self::materials`].
+    pub material_keys: Vec<String>,
+    /// Initial point state of each hexahedron: the default rest state, with the local axis
+    /// 3 set for transversely isotropic materials.
+    pub hex_points: Vec<PointState>,
+    /// What was converted and what was skipped.
+    pub summary: ConversionSummary,
+}
+
+impl SolverInput {
+    /// Builds the [`Model`] with `config` and its initial state at rest, with the material
+    /// axes of [`Self::hex_points`] in place.
+    pub fn into_model(self, config: SolverConfig) -> Result<(Model, SolverState), SolverError> {
+        let points = self.hex_points;
+        let model = Model::new(self.mesh, self.materials, config)?;
+        let mut state = model.initial_state();
+        state.hex_points = points;
+        Ok((model, state))
+    }
+}
+
+/// Converts `mesh` (from [`crate::mesh::build_mesh`]) with the materials of `library` and
+/// the structure ids of `table`; see the module doc. Errors (as
+/// [`SolverError::InvalidInput`]) name the element and structure: an id not in the table, a
+/// structure with no material in the library, a membrane material on a solid element, a
+/// transversely isotropic element without an axis, or mismatched array lengths.
+pub fn from_mesh(
+    mesh: &mesh::Mesh,
+    library: &MaterialLibrary,
+    table: &StructureTable,
+) -> Result<SolverInput, SolverError> {
+    let mesh::Solids::Hex8(hex) = &mesh.solids;
+    let ne = hex.len();
+    if mesh.structure.len() != ne {
+        return Err(invalid(
+            "mesh.structure",
+            format!(
+                "has {} entries for {ne} solid elements",
+                mesh.structure.len()
+            ),
+        ));
+    }
+    if !mesh.material_axis.is_empty() && mesh.material_axis.len() != ne {
+        return Err(invalid(
+            "mesh.material_axis",
+            format!(
+                "has {} entries for {ne} solid elements",
+                mesh.material_axis.len()
+            ),
+        ));
+    }
+    // Per structure id: the material index (resolved once per id).
+    let mut by_id: [Option<u32>; 256] = [None; 256];
+    let mut materials: Vec<Solid> = Vec::new();
+    let mut keys: Vec<String> = Vec::new();
+    let mut summary = ConversionSummary::default();
+    let mut hex_material = Vec::with_capacity(ne);
+    let mut hex_points = Vec::with_capacity(ne);
+    for (e, &sid) in mesh.structure.iter().enumerate() {
+        let structure = table.by_id(sid).ok_or_else(|| {
+            invalid(
+                format!("element {e}"),
+                format!("structure id {sid} is not in the structure table"),
+            )
+        })?;
+        let m = match by_id[sid as usize] {
+            Some(m) => m,
+            None => {
+                let (key, material) =
+                    library
+                        .material_for_structure(&structure.key)
+                        .map_err(|err| {
+                            invalid(format!("structure {}", structure.key), err.to_string())
+                        })?;
+                let Material::Solid(solid) = material else {
+                    return Err(invalid(
+                        format!("structure {} (element {e})", structure.key),
+                        format!(
+                            "material {key} is a membrane material; solid elements need a solid material"
+                        ),
+                    ));
+                };
+                let m = match keys.iter().position(|k| k == key) {
+                    Some(i) => i as u32,
+                    None => {
+                        keys.push(key.to_string());
+                        materials.push(solid.clone());
+                        summary.materials.push((key.to_string(), 0, 0.0));
+                        (keys.len() - 1) as u32
+                    }
+                };
+                by_id[sid as usize] = Some(m);
+                m
+            }
+        };
+        hex_material.push(m);
+        let entry = &mut summary.materials[m as usize];
+        entry.1 += 1;
+        entry.2 += mesh::hex8_volume(&hex[e].map(|n| mesh.nodes[n as usize]));
+        *summary.structures.entry(structure.key.clone()).or_insert(0) += 1;
+        if matches!(materials[m as usize], Solid::TransverselyIsotropic(_)) {
+            let axis = mesh.material_axis.get(e).copied().flatten().ok_or_else(|| {
+                invalid(
+                    format!("structure {} (element {e})", structure.key),
+                    format!(
+                        "material {} is transversely isotropic but the mesh gives the element no material axis",
+                        keys[m as usize]
+                    ),
+                )
+            })?;
+            let p = PointState::with_axis(Vector3::from(axis)).map_err(|err| {
+                invalid(
+                    format!("structure {} (element {e})", structure.key),
+                    err.to_string(),
+                )
+            })?;
+            hex_points.push(p);
+            summary.elements_with_axis += 1;
+        } else {
+            hex_points.push(PointState::default());
+        }
+    }
+    for s in &mesh.shells {
+        let key = table
+            .by_id(s.structure)
+            .map(|t| t.key.clone())
+            .unwrap_or_else(|| format!("id {}", s.structure));
+        *summary.skipped_shells.entry(key).or_insert(0) += 1;
+    }
+    Ok(SolverInput {
+        mesh: Mesh {
+            nodes: mesh.nodes.clone(),
+            hex: hex.clone(),
+            hex_material,
+            tet: Vec::new(),
+            tet_material: Vec::new(),
+        },
+        materials,
+        material_keys: keys,
+        hex_points,
+        summary,
+    })
+}
