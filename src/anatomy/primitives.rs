@@ -5,6 +5,7 @@
 //! template-space (MNI) metres; [`rasterise`] maps each voxel centre of the target grid to
 //! template space through a caller-given function, so a scaled head keeps its anatomy.
 
+use crate::geom::{dist, dot, sub};
 use crate::image::{Mask, Volume};
 
 /// A solid that can say whether a template-space point (metres) lies inside it.
@@ -132,16 +133,6 @@ pub fn rasterise<T>(
         }
     }
     mask
-}
-
-fn sub(a: [f64; 3], b: [f64; 3]) -> [f64; 3] {
-    [a[0] - b[0], a[1] - b[1], a[2] - b[2]]
-}
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
-}
-fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
-    dot(sub(a, b), sub(a, b)).sqrt()
 }
 
 #[cfg(test)]
