@@ -31,6 +31,19 @@
 //! min_e Δt_e unless given. The step is fixed for a run; [`Model::stable_time_step`] gives the
 //! current one of a deformed state.
 //!
+//! **Selective mass scaling** ([`SolverConfig::mass_scaling`], as Abaqus/Explicit variable
+//! mass scaling or LS-DYNA DT2MS < 0). With c = sqrt(M/ρ) (M = K + 4G/3) the element step
+//! is Δt_e = L_e sqrt(ρ_e/M_e), so scaling the density of one element to
+//! ρ'_e = ρ_e (Δt*/(s Δt_e))² (s the safety factor, Δt* the target step) makes
+//! s Δt'_e = Δt* exactly. This is done for every element with s Δt_e < Δt* and for no other;
+//! the extra mass (ρ'_e − ρ_e) V0_e is lumped to the element's nodes by the same rule
+//! (1/n_e each). Every element then meets the target, so the time step is **exactly Δt***
+//! (unless [`SolverConfig::dt`] is given, which must then not exceed the scaled stable
+//! step). The scaling is fixed at set-up (reference geometry); [`Model::stable_time_step`]
+//! uses the scaled densities. Stresses do not depend on the density, so only the lumped
+//! masses change; momentum and kinetic energy use the scaled masses. The added mass is
+//! reported in a [`MassScalingReport`] ([`Model::mass_scaling`]).
+//!
 //! **Central difference (leapfrog).** With v^{n−1/2} stored:
 //! a^n = (f^ext,n − f^int,n)/m, v^{n+1/2} = v^{n−1/2} + Δt a^n (Δt/2 on the first step, from
 //! v^0), prescribed velocities overwrite their components, u^{n+1} = u^n + Δt v^{n+1/2};
@@ -139,6 +152,86 @@ pub struct SolverConfig {
     /// Prescribed-velocity node sets (a later set overrides an earlier one on shared
     /// components).
     pub constraints: Vec<VelocityConstraint>,
+    /// Selective mass scaling to a target time step (module doc); `None` (default): none.
+    pub mass_scaling: Option<MassScaling>,
+}
+
+/// Selective (variable) mass scaling parameters: the density of each element whose step
+/// safety × L/c is below `target_dt` is raised to ρ (target_dt / (safety L/c))².
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct MassScaling {
+    /// Target time step Δt* (s), finite and > 0.
+    pub target_dt: f64,
+    /// Warn when the added mass exceeds this fraction of the unscaled total mass (≥ 0;
+    /// default [`MassScaling::DEFAULT_WARN_ABOVE`] = 0.01, i.e. 1 %).
+    pub warn_above: f64,
+}
+
+impl MassScaling {
+    /// Default warning threshold: added mass above 1 % of the total.
+    pub const DEFAULT_WARN_ABOVE: f64 = 0.01;
+    /// Scaling to `target_dt` (s) with the default warning threshold.
+    pub fn to_target(target_dt: f64) -> Self {
+        Self {
+            target_dt,
+            warn_above: Self::DEFAULT_WARN_ABOVE,
+        }
+    }
+}
+
+/// What selective mass scaling did (masses in kg).
+#[derive(Debug, Clone, PartialEq)]
+pub struct MassScalingReport {
+    /// Target time step Δt* (s).
+    pub target_dt: f64,
+    /// safety × min_e Δt_e of the unscaled reference mesh (s).
+    pub natural_dt: f64,
+    /// Total unscaled mass Σ_e ρ_e V0_e (kg).
+    pub original_mass: f64,
+    /// Total added mass Σ_e (ρ'_e − ρ_e) V0_e (kg).
+    pub added_mass: f64,
+    /// `added_mass / original_mass`.
+    pub added_fraction: f64,
+    /// Added mass per material index (kg).
+    pub added_per_material: Vec<f64>,
+    /// Number of scaled hexahedra.
+    pub scaled_hex: usize,
+    /// Number of scaled tetrahedra.
+    pub scaled_tet: usize,
+    /// Largest density ratio ρ'/ρ (1 when nothing was scaled).
+    pub max_density_ratio: f64,
+    /// Warnings (the added fraction above the threshold); the library does not print.
+    pub warnings: Vec<String>,
+}
+
+impl MassScalingReport {
+    /// Number of scaled elements (hexahedra and tetrahedra).
+    pub fn scaled_elements(&self) -> usize {
+        self.scaled_hex + self.scaled_tet
+    }
+    /// Added mass (kg) per material key, `keys[i]` naming material index i (e.g.
+    /// [`super::SolverInput::material_keys`]); entries sharing a key are summed. Errors
+    /// when `keys` does not have one entry per material.
+    pub fn added_per_key(
+        &self,
+        keys: &[String],
+    ) -> Result<std::collections::BTreeMap<String, f64>, SolverError> {
+        if keys.len() != self.added_per_material.len() {
+            return Err(invalid(
+                "keys",
+                format!(
+                    "has {} entries for {} materials",
+                    keys.len(),
+                    self.added_per_material.len()
+                ),
+            ));
+        }
+        let mut out = std::collections::BTreeMap::new();
+        for (k, &m) in keys.iter().zip(&self.added_per_material) {
+            *out.entry(k.clone()).or_insert(0.0) += m;
+        }
+        Ok(out)
+    }
 }
 
 impl Default for SolverConfig {
@@ -151,6 +244,7 @@ impl Default for SolverConfig {
             check_interval: 100,
             t0: 0.0,
             constraints: Vec::new(),
+            mass_scaling: None,
         }
     }
 }
@@ -301,6 +395,11 @@ pub struct Model {
     slot_v0: Vec<f64>,
     bc_mask: Vec<u8>,
     bc_velocity: Vec<[f64; 3]>,
+    /// Per element sqrt(ρ'/ρ) (hexahedra then tetrahedra); empty: no scaling.
+    time_scale: Vec<f64>,
+    /// Per element added mass (kg), hexahedra then tetrahedra; empty: no scaling.
+    added_mass: Vec<f64>,
+    scaling_report: Option<MassScalingReport>,
 }
 
 #[inline]
@@ -404,6 +503,20 @@ impl Model {
         }
         if !config.t0.is_finite() {
             return Err(invalid("config.t0", format!("{} is not finite", config.t0)));
+        }
+        if let Some(ms) = &config.mass_scaling {
+            if !(ms.target_dt > 0.0 && ms.target_dt.is_finite()) {
+                return Err(invalid(
+                    "config.mass_scaling.target_dt",
+                    format!("{} s must be finite and > 0", ms.target_dt),
+                ));
+            }
+            if !(ms.warn_above >= 0.0 && ms.warn_above.is_finite()) {
+                return Err(invalid(
+                    "config.mass_scaling.warn_above",
+                    format!("{} must be finite and ≥ 0", ms.warn_above),
+                ));
+            }
         }
         let nm = materials.len();
         let check_conn =
@@ -596,8 +709,14 @@ impl Model {
             slot_v0,
             bc_mask,
             bc_velocity,
+            time_scale: Vec::new(),
+            added_mass: Vec::new(),
+            scaling_report: None,
         };
         let zero = vec![[0.0; 3]; nn];
+        if let Some(ms) = model.config.mass_scaling {
+            model.scale_masses(ms, &zero);
+        }
         let (stable, kind, element) = model.stable_time_step(&zero);
         let dt = match model.config.dt {
             Some(dt) => {
@@ -617,7 +736,11 @@ impl Model {
                 }
                 dt
             }
-            None => model.config.safety * stable,
+            None => match model.config.mass_scaling {
+                // Every element meets the target after scaling (module doc).
+                Some(ms) => ms.target_dt,
+                None => model.config.safety * stable,
+            },
         };
         if !(dt > 0.0 && dt.is_finite()) {
             return Err(invalid(
@@ -651,36 +774,150 @@ impl Model {
         &self.tet_v0
     }
 
-    /// Smallest element stable step min_e L_e / c_e (s) for the nodal displacements `u` (m),
-    /// with the critical element's kind and index (no safety factor).
-    pub fn stable_time_step(&self, u: &[[f64; 3]]) -> (f64, ElementKind, usize) {
-        let mut best = (f64::INFINITY, ElementKind::Hex8, 0);
-        for (e, conn) in self.mesh.hex.iter().enumerate() {
-            let mut x = gather(conn, &self.mesh.nodes);
-            let ue = gather(conn, u);
-            for i in 0..8 {
-                for k in 0..3 {
-                    x[i][k] += ue[i][k];
+    /// The mass-scaling report (`None` when [`SolverConfig::mass_scaling`] is `None`).
+    pub fn mass_scaling(&self) -> Option<&MassScalingReport> {
+        self.scaling_report.as_ref()
+    }
+    /// Mass (kg) added to each hexahedron by mass scaling (empty without scaling).
+    pub fn hex_added_mass(&self) -> &[f64] {
+        &self.added_mass[..self.added_mass.len().min(self.mesh.hex.len())]
+    }
+    /// Mass (kg) added to each tetrahedron by mass scaling (empty without scaling).
+    pub fn tet_added_mass(&self) -> &[f64] {
+        &self.added_mass[self.added_mass.len().min(self.mesh.hex.len())..]
+    }
+
+    /// Selective mass scaling (module doc): per-element density ratios, added nodal masses
+    /// and the report, from the unscaled element steps at displacement `u`.
+    fn scale_masses(&mut self, ms: MassScaling, u: &[[f64; 3]]) {
+        let nh = self.mesh.hex.len();
+        let ne = nh + self.mesh.tet.len();
+        let s = self.config.safety;
+        let mut time_scale = vec![1.0; ne];
+        let mut added = vec![0.0; ne];
+        let mut per_material = vec![0.0; self.materials.len()];
+        let (mut original, mut total, mut natural) = (0.0, 0.0, f64::INFINITY);
+        let (mut scaled_hex, mut scaled_tet, mut max_ratio) = (0, 0, 1.0f64);
+        for e in 0..ne {
+            let (dte, mat, v0, conn): (f64, usize, f64, &[u32]) = if e < nh {
+                let m = self.mesh.hex_material[e] as usize;
+                (
+                    self.hex_natural_step(e, u),
+                    m,
+                    self.hex_v0[e],
+                    &self.mesh.hex[e],
+                )
+            } else {
+                let t = e - nh;
+                let m = self.mesh.tet_material[t] as usize;
+                (
+                    self.tet_natural_step(t, u),
+                    m,
+                    self.tet_v0[t],
+                    &self.mesh.tet[t],
+                )
+            };
+            let m0 = self.materials[mat].density() * v0;
+            original += m0;
+            natural = natural.min(s * dte);
+            if s * dte < ms.target_dt {
+                let q = ms.target_dt / (s * dte);
+                let ratio = q * q;
+                let dm = m0 * (ratio - 1.0);
+                time_scale[e] = q;
+                added[e] = dm;
+                per_material[mat] += dm;
+                total += dm;
+                max_ratio = max_ratio.max(ratio);
+                if e < nh {
+                    scaled_hex += 1;
+                } else {
+                    scaled_tet += 1;
+                }
+                let share = dm / conn.len() as f64;
+                for &n in conn {
+                    self.mass[n as usize] += share;
                 }
             }
-            let (_, v) = hex8::volume_derivatives(&x);
-            let dt = hex8::characteristic_length(&x, v)
-                / self.wave_speed[self.mesh.hex_material[e] as usize];
+        }
+        let fraction = if original > 0.0 {
+            total / original
+        } else {
+            0.0
+        };
+        let mut warnings = Vec::new();
+        if fraction > ms.warn_above {
+            warnings.push(format!(
+                "mass scaling to Δt = {:e} s added {:e} kg, {:.4} % of the model's {:e} kg \
+                 (above the {:.4} % limit; {} elements scaled, density ratio up to {:.4})",
+                ms.target_dt,
+                total,
+                100.0 * fraction,
+                original,
+                100.0 * ms.warn_above,
+                scaled_hex + scaled_tet,
+                max_ratio
+            ));
+        }
+        self.time_scale = time_scale;
+        self.added_mass = added;
+        self.scaling_report = Some(MassScalingReport {
+            target_dt: ms.target_dt,
+            natural_dt: natural,
+            original_mass: original,
+            added_mass: total,
+            added_fraction: fraction,
+            added_per_material: per_material,
+            scaled_hex,
+            scaled_tet,
+            max_density_ratio: max_ratio,
+            warnings,
+        });
+    }
+
+    /// Unscaled stable step L_e / c_e (s) of hexahedron `e` at displacement `u`.
+    fn hex_natural_step(&self, e: usize, u: &[[f64; 3]]) -> f64 {
+        let conn = &self.mesh.hex[e];
+        let mut x = gather(conn, &self.mesh.nodes);
+        let ue = gather(conn, u);
+        for i in 0..8 {
+            for k in 0..3 {
+                x[i][k] += ue[i][k];
+            }
+        }
+        let (_, v) = hex8::volume_derivatives(&x);
+        hex8::characteristic_length(&x, v) / self.wave_speed[self.mesh.hex_material[e] as usize]
+    }
+
+    /// Unscaled stable step L_e / c_e (s) of tetrahedron `e` at displacement `u`.
+    fn tet_natural_step(&self, e: usize, u: &[[f64; 3]]) -> f64 {
+        let conn = &self.mesh.tet[e];
+        let mut x = gather(conn, &self.mesh.nodes);
+        let ue = gather(conn, u);
+        for i in 0..4 {
+            for k in 0..3 {
+                x[i][k] += ue[i][k];
+            }
+        }
+        let (_, v) = tet4::volume_derivatives(&x);
+        tet4::characteristic_length(&x, v) / self.wave_speed[self.mesh.tet_material[e] as usize]
+    }
+
+    /// Smallest element stable step min_e L_e / c_e (s) for the nodal displacements `u` (m),
+    /// with the critical element's kind and index (no safety factor). With mass scaling, c_e
+    /// is that of the scaled density (Δt'_e = Δt_e sqrt(ρ'_e/ρ_e)).
+    pub fn stable_time_step(&self, u: &[[f64; 3]]) -> (f64, ElementKind, usize) {
+        let nh = self.mesh.hex.len();
+        let scale = |e: usize| self.time_scale.get(e).copied().unwrap_or(1.0);
+        let mut best = (f64::INFINITY, ElementKind::Hex8, 0);
+        for e in 0..nh {
+            let dt = self.hex_natural_step(e, u) * scale(e);
             if dt < best.0 {
                 best = (dt, ElementKind::Hex8, e);
             }
         }
-        for (e, conn) in self.mesh.tet.iter().enumerate() {
-            let mut x = gather(conn, &self.mesh.nodes);
-            let ue = gather(conn, u);
-            for i in 0..4 {
-                for k in 0..3 {
-                    x[i][k] += ue[i][k];
-                }
-            }
-            let (_, v) = tet4::volume_derivatives(&x);
-            let dt = tet4::characteristic_length(&x, v)
-                / self.wave_speed[self.mesh.tet_material[e] as usize];
+        for e in 0..self.mesh.tet.len() {
+            let dt = self.tet_natural_step(e, u) * scale(nh + e);
             if dt < best.0 {
                 best = (dt, ElementKind::Tet4, e);
             }

@@ -199,3 +199,55 @@ pub fn from_mesh(
         summary,
     })
 }
+
+/// Mass (kg) added by mass scaling per structure key: Σ over the hexahedra of each
+/// structure of [`Model::hex_added_mass`], the structure of hexahedron e being
+/// `table.by_id(mesh.structure[e])` (the model built from `mesh` by [`from_mesh`], so the
+/// numbering is the same). Every structure with elements appears (0 when nothing was added);
+/// the map is empty when the model has no mass scaling. Errors when the element counts
+/// differ or an id is not in the table.
+pub fn added_mass_per_structure(
+    mesh: &mesh::Mesh,
+    table: &StructureTable,
+    model: &Model,
+) -> Result<BTreeMap<String, f64>, SolverError> {
+    let mut out = BTreeMap::new();
+    if model.mass_scaling().is_none() {
+        return Ok(out);
+    }
+    let added = model.hex_added_mass();
+    if mesh.structure.len() != added.len() || !model.mesh().tet.is_empty() {
+        return Err(invalid(
+            "mesh.structure",
+            format!(
+                "has {} entries for a model of {} hexahedra and {} tetrahedra",
+                mesh.structure.len(),
+                added.len(),
+                model.mesh().tet.len()
+            ),
+        ));
+    }
+    let mut by_id: [Option<&str>; 256] = [None; 256];
+    for (e, (&sid, &dm)) in mesh.structure.iter().zip(added).enumerate() {
+        let key = match by_id[sid as usize] {
+            Some(k) => k,
+            None => {
+                let k = table.by_id(sid).map(|s| s.key.as_str()).ok_or_else(|| {
+                    invalid(
+                        format!("element {e}"),
+                        format!("structure id {sid} is not in the structure table"),
+                    )
+                })?;
+                by_id[sid as usize] = Some(k);
+                k
+            }
+        };
+        match out.get_mut(key) {
+            Some(v) => *v += dm,
+            None => {
+                out.insert(key.to_string(), dm);
+            }
+        }
+    }
+    Ok(out)
+}

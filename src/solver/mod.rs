@@ -45,7 +45,8 @@ pub mod tet4;
 
 pub use error::{ElementKind, SolverError};
 pub use explicit::{
-    Energies, Mesh, Model, Scratch, SolverConfig, SolverState, TetFormulation, VelocityConstraint,
+    Energies, MassScaling, MassScalingReport, Mesh, Model, Scratch, SolverConfig, SolverState,
+    TetFormulation, VelocityConstraint,
 };
-pub use from_mesh::{from_mesh, ConversionSummary, SolverInput};
+pub use from_mesh::{added_mass_per_structure, from_mesh, ConversionSummary, SolverInput};
 pub use loads::{ForceHistory, ForcePatch, IncidentWave, LoadError, PressureHistory};
