@@ -253,11 +253,11 @@ fn impulse_equals_momentum_with_the_scaled_mass() {
     let r = model.mass_scaling().unwrap();
     assert!(r.scaled_hex > 3 && r.scaled_tet > 0, "{r:?}");
     let dt = model.dt();
-    let pulse = 40 as f64 * dt;
+    let pulse = 40.0 * dt;
     let load = |t: f64, f: &mut [[f64; 3]]| {
         if t < pulse {
             let a = (std::f64::consts::PI * t / pulse).sin();
-            f[0] = [2.0 * a, -1.0 * a, 0.5 * a];
+            f[0] = [2.0 * a, -a, 0.5 * a];
             f[130] = [0.0, 3.0 * a, 1.0 * a];
         }
     };

@@ -137,7 +137,9 @@ impl VelocityConstraint {
 /// Solver parameters.
 #[derive(Debug, Clone, PartialEq)]
 pub struct SolverConfig {
-    /// Time step Δt (s); `None`: `safety` × the stable step of the reference mesh.
+    /// Time step Δt (s); `None`: `safety` × the stable step of the reference mesh, or
+    /// exactly the target step with [`Self::mass_scaling`]. A given Δt must not exceed the
+    /// (scaled) stable step.
     pub dt: Option<f64>,
     /// Safety factor on the stable step, in (0, 1] (default 0.9).
     pub safety: f64,
