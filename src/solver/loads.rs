@@ -27,6 +27,7 @@
 
 use std::path::Path;
 
+use crate::geom::dot;
 use crate::mesh::{quad_normal_area, Facet, HEX8_FACES};
 
 use super::explicit::Mesh;
@@ -57,10 +58,6 @@ fn bad(what: impl Into<String>, reason: impl Into<String>) -> LoadError {
         what: what.into(),
         reason: reason.into(),
     }
-}
-
-fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
-    a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 }
 
 fn finite3(a: [f64; 3]) -> bool {

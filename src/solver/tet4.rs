@@ -10,7 +10,7 @@
 //! The average-nodal-pressure formulation that keeps the element free of volumetric locking
 //! lives in the solver ([`super::explicit`]), since it needs the neighbours.
 
-use super::hex8::{cross, dot};
+use crate::geom::{cross, dot};
 
 /// Face node triples (outward by the right-hand rule).
 pub const FACES: [[usize; 3]; 4] = [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]];
