@@ -1,8 +1,10 @@
 //! Mesher mesh → solver input, and the surface loads (force patch, planar incident wave)
 //! against hand-computed and analytic answers (issue 5).
 
+mod solver_common;
+
 use headmodel::anatomy::StructureTable;
-use headmodel::image::{axis_aligned_affine, LabelVolume, Volume};
+use headmodel::image::LabelVolume;
 use headmodel::material::{Material, MaterialLibrary, SolidMaterial};
 use headmodel::mesh::{build_mesh, Facet, MeshOptions, Solids};
 use headmodel::solver::loads::{
@@ -19,29 +21,21 @@ fn table() -> StructureTable {
 
 /// A 6 × 6 × 8 voxel (1 mm) block in head layers along z: white matter (k 0–2), CSF (3),
 /// skull table (4), diploë (5), skull table (6), skin (7).
-fn layered_labels() -> LabelVolume {
-    let t = table();
-    let layers = [
-        "cerebrum_white_matter",
-        "cerebrum_white_matter",
-        "cerebrum_white_matter",
-        "csf",
-        "skull_table",
-        "skull_diploe",
-        "skull_table",
-        "skin",
-    ];
-    let dims = [6, 6, 8];
-    let mut v = Volume::new(dims, axis_aligned_affine([MM; 3], [0.0; 3]), 0u8).unwrap();
-    for (k, layer) in layers.iter().enumerate() {
-        let id = t.id(layer).unwrap();
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                v.set(i, j, k, id);
-            }
-        }
-    }
-    v
+fn head_layers() -> LabelVolume {
+    solver_common::layered_labels(
+        6,
+        6,
+        &[
+            "cerebrum_white_matter",
+            "cerebrum_white_matter",
+            "cerebrum_white_matter",
+            "csf",
+            "skull_table",
+            "skull_diploe",
+            "skull_table",
+            "skin",
+        ],
+    )
 }
 
 fn layered_mesh(membranes: bool) -> headmodel::mesh::Mesh {
@@ -49,7 +43,7 @@ fn layered_mesh(membranes: bool) -> headmodel::mesh::Mesh {
     if !membranes {
         o.membranes = Some(Vec::new());
     }
-    build_mesh(&layered_labels(), None, &table(), &o).unwrap().0
+    build_mesh(&head_layers(), None, &table(), &o).unwrap().0
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {

@@ -7,7 +7,7 @@ mod solver_common;
 use std::collections::BTreeMap;
 
 use headmodel::anatomy::StructureTable;
-use headmodel::image::{axis_aligned_affine, LabelVolume, Volume};
+use headmodel::image::LabelVolume;
 use headmodel::material::{MaterialLibrary, Solid, SolidMaterial};
 use headmodel::mesh::{build_mesh, MeshOptions};
 use headmodel::solver::{
@@ -386,26 +386,19 @@ const MM: f64 = 1e-3;
 
 /// A 4 × 4 × 6 voxel (1 mm) block in layers along z: white matter (k 0–1), skull table
 /// (2), diploë (3), skull table (4), skin (5).
-fn layered_labels(t: &StructureTable) -> LabelVolume {
-    let layers = [
-        "cerebrum_white_matter",
-        "cerebrum_white_matter",
-        "skull_table",
-        "skull_diploe",
-        "skull_table",
-        "skin",
-    ];
-    let dims = [4, 4, 6];
-    let mut v = Volume::new(dims, axis_aligned_affine([MM; 3], [0.0; 3]), 0u8).unwrap();
-    for (k, layer) in layers.iter().enumerate() {
-        let id = t.id(layer).unwrap();
-        for j in 0..dims[1] {
-            for i in 0..dims[0] {
-                v.set(i, j, k, id);
-            }
-        }
-    }
-    v
+fn head_layers() -> LabelVolume {
+    layered_labels(
+        4,
+        4,
+        &[
+            "cerebrum_white_matter",
+            "cerebrum_white_matter",
+            "skull_table",
+            "skull_diploe",
+            "skull_table",
+            "skin",
+        ],
+    )
 }
 
 #[test]
@@ -413,9 +406,7 @@ fn added_mass_per_structure_and_material_key_through_from_mesh() {
     let table = StructureTable::default_table();
     let mut o = MeshOptions::with_element_size(MM);
     o.membranes = Some(Vec::new());
-    let m = build_mesh(&layered_labels(&table), None, &table, &o)
-        .unwrap()
-        .0;
+    let m = build_mesh(&head_layers(), None, &table, &o).unwrap().0;
     let lib = MaterialLibrary::default();
     let input = from_mesh(&m, &lib, &table).unwrap();
     let keys = input.material_keys.clone();

@@ -409,6 +409,23 @@ fn gather<const N: usize>(conn: &[u32; N], a: &[[f64; 3]]) -> [[f64; 3]; N] {
     std::array::from_fn(|i| a[conn[i] as usize])
 }
 
+/// Current nodal coordinates x = X + u of an element: reference `nodes` plus the element's
+/// gathered displacements `ue`.
+#[inline]
+fn current<const N: usize>(
+    conn: &[u32; N],
+    nodes: &[[f64; 3]],
+    ue: &[[f64; 3]; N],
+) -> [[f64; 3]; N] {
+    let mut x = gather(conn, nodes);
+    for (xi, ui) in x.iter_mut().zip(ue) {
+        for k in 0..3 {
+            xi[k] += ui[k];
+        }
+    }
+    x
+}
+
 #[inline]
 fn grad<const N: usize>(u: &[[f64; 3]; N], b: &[[f64; 3]; N]) -> Matrix3<f64> {
     let mut m = Matrix3::zeros();
@@ -880,13 +897,7 @@ impl Model {
     /// Unscaled stable step L_e / c_e (s) of hexahedron `e` at displacement `u`.
     fn hex_natural_step(&self, e: usize, u: &[[f64; 3]]) -> f64 {
         let conn = &self.mesh.hex[e];
-        let mut x = gather(conn, &self.mesh.nodes);
-        let ue = gather(conn, u);
-        for i in 0..8 {
-            for k in 0..3 {
-                x[i][k] += ue[i][k];
-            }
-        }
+        let x = current(conn, &self.mesh.nodes, &gather(conn, u));
         let (_, v) = hex8::volume_derivatives(&x);
         hex8::characteristic_length(&x, v) / self.wave_speed[self.mesh.hex_material[e] as usize]
     }
@@ -894,13 +905,7 @@ impl Model {
     /// Unscaled stable step L_e / c_e (s) of tetrahedron `e` at displacement `u`.
     fn tet_natural_step(&self, e: usize, u: &[[f64; 3]]) -> f64 {
         let conn = &self.mesh.tet[e];
-        let mut x = gather(conn, &self.mesh.nodes);
-        let ue = gather(conn, u);
-        for i in 0..4 {
-            for k in 0..3 {
-                x[i][k] += ue[i][k];
-            }
-        }
+        let x = current(conn, &self.mesh.nodes, &gather(conn, u));
         let (_, v) = tet4::volume_derivatives(&x);
         tet4::characteristic_length(&x, v) / self.wave_speed[self.mesh.tet_material[e] as usize]
     }
@@ -1000,12 +1005,7 @@ impl Model {
         let conn = &self.mesh.hex[e];
         let ue = gather(conn, u);
         let ve = gather(conn, v);
-        let mut x = gather(conn, &self.mesh.nodes);
-        for i in 0..8 {
-            for k in 0..3 {
-                x[i][k] += ue[i][k];
-            }
-        }
+        let x = current(conn, &self.mesh.nodes, &ue);
         let mut f = grad(&ue, &self.hex_b0[e]);
         f += Matrix3::identity();
         let (d, vol) = hex8::volume_derivatives(&x);
@@ -1038,12 +1038,7 @@ impl Model {
         let conn = &self.mesh.tet[e];
         let ue = gather(conn, u);
         let ve = gather(conn, v);
-        let mut x = gather(conn, &self.mesh.nodes);
-        for i in 0..4 {
-            for k in 0..3 {
-                x[i][k] += ue[i][k];
-            }
-        }
+        let x = current(conn, &self.mesh.nodes, &ue);
         [x, ue, ve]
     }
 

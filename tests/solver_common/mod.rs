@@ -90,3 +90,21 @@ pub fn in_pool<T: Send>(threads: usize, f: impl FnOnce() -> T + Send) -> T {
         .unwrap()
         .install(f)
 }
+
+/// An `nx × ny × layers.len()` voxel (1 mm) label volume whose z-layer k is structure
+/// `layers[k]` of the shipped table (head layers for the mesh → solver tests).
+pub fn layered_labels(nx: usize, ny: usize, layers: &[&str]) -> headmodel::image::LabelVolume {
+    use headmodel::image::{axis_aligned_affine, Volume};
+    let t = headmodel::anatomy::StructureTable::default_table();
+    let dims = [nx, ny, layers.len()];
+    let mut v = Volume::new(dims, axis_aligned_affine([1e-3; 3], [0.0; 3]), 0u8).unwrap();
+    for (k, layer) in layers.iter().enumerate() {
+        let id = t.id(layer).unwrap();
+        for j in 0..ny {
+            for i in 0..nx {
+                v.set(i, j, k, id);
+            }
+        }
+    }
+    v
+}
