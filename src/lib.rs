@@ -14,4 +14,5 @@ pub mod image;
 pub mod material;
 pub mod mesh;
 pub mod plot;
+pub mod scenario;
 pub mod solver;

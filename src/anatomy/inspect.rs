@@ -17,7 +17,6 @@
 //!   given, else brain + CSF + ventricles + venous sinuses (which then includes the CSF of
 //!   the spinal canal).
 
-use std::io::BufWriter;
 use std::path::Path;
 
 use super::structures::StructureTable;
@@ -444,21 +443,10 @@ pub fn write_montage(
         &entries,
         (col_w, row_h),
     )?;
-    let file = std::fs::File::create(path).map_err(|source| ImageError::Io {
+    crate::plot::write_png_rgb(path, &rgb, width, height).map_err(|source| ImageError::Io {
         path: path.to_path_buf(),
         source,
-    })?;
-    let mut enc = png::Encoder::new(BufWriter::new(file), width as u32, height as u32);
-    enc.set_color(png::ColorType::Rgb);
-    enc.set_depth(png::BitDepth::Eight);
-    let io = |e: png::EncodingError| ImageError::Io {
-        path: path.to_path_buf(),
-        source: std::io::Error::other(e.to_string()),
-    };
-    let mut w = enc.write_header().map_err(io)?;
-    w.write_image_data(&rgb).map_err(io)?;
-    w.finish().map_err(io)?;
-    Ok(())
+    })
 }
 
 /// Draw the legend rows below the panels (swatch + text, embedded font).

@@ -51,7 +51,7 @@ pub fn base64_encode(bytes: &[u8], out: &mut String) {
 }
 
 /// One binary `DataArray` element.
-fn array(out: &mut String, ty: &str, name: &str, comps: usize, payload: &[u8]) {
+pub(crate) fn array(out: &mut String, ty: &str, name: &str, comps: usize, payload: &[u8]) {
     // Scalars carry no NumberOfComponents (readers then give flat arrays).
     let nc = if comps == 1 {
         String::new()
@@ -68,11 +68,11 @@ fn array(out: &mut String, ty: &str, name: &str, comps: usize, payload: &[u8]) {
     out.push_str("\n        </DataArray>\n");
 }
 
-fn f64s(v: impl Iterator<Item = f64>) -> Vec<u8> {
+pub(crate) fn f64s(v: impl Iterator<Item = f64>) -> Vec<u8> {
     v.flat_map(|x| x.to_le_bytes()).collect()
 }
 
-fn i64s(v: impl Iterator<Item = i64>) -> Vec<u8> {
+pub(crate) fn i64s(v: impl Iterator<Item = i64>) -> Vec<u8> {
     v.flat_map(|x| x.to_le_bytes()).collect()
 }
 
