@@ -97,6 +97,13 @@ enum Command {
     /// Mesh a label volume (default: the embedded head) into voxel hexahedra with
     /// membranes and sets; writes a VTU and prints the quality report.
     Mesh(headmodel::mesh::cli::MeshArgs),
+    /// Run a load case on the head (Nahum impact, frontal blast, or a JSON configuration)
+    /// and write CSV histories, a VTU series, PNG figures, a summary and a report into a
+    /// folder named at the end.
+    Simulate {
+        #[command(subcommand)]
+        case: headmodel::scenario::cli::CaseArg,
+    },
 }
 
 fn parse_triple(what: &str, s: &str) -> Result<[f64; 3], String> {
@@ -279,6 +286,21 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 ))?;
             }
             emit(&format!("wrote {}\n", run.out.display()))?;
+        }
+        Command::Simulate { case } => {
+            if let Some(s) = headmodel::scenario::cli::run_cli(&case)? {
+                let report = std::fs::read_to_string(s.out_dir.join("report.txt"))?;
+                emit(&report)?;
+                emit(&format!("results in {}\n", s.out_dir.display()))?;
+                if let Some(why) = &s.stopped {
+                    return Err(format!(
+                        "the run stopped at {:.3} ms: {why} (outputs so far are in {})",
+                        s.time * 1e3,
+                        s.out_dir.display()
+                    )
+                    .into());
+                }
+            }
         }
     }
     Ok(())

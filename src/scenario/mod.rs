@@ -1,9 +1,16 @@
 //! Ready-made load cases (the Nahum impact, the frontal blast, a user's own configuration)
 //! and the writers of their results: CSV time histories, VTU series, PNG plots, a summary.
 
+pub mod cli;
+pub mod config;
 pub mod history;
 pub mod plots;
+pub mod report;
+pub mod run;
 pub mod series;
+
+pub use config::{HeadSource, LoadSpec, ScenarioConfig};
+pub use run::{run, Case, RunOptions, RunSummary};
 
 use std::path::{Path, PathBuf};
 
@@ -44,6 +51,21 @@ pub enum ScenarioError {
         /// The drawing backend's message.
         message: String,
     },
+    /// Reading the head image failed.
+    #[error(transparent)]
+    Image(#[from] crate::image::ImageError),
+    /// Meshing failed.
+    #[error(transparent)]
+    Mesh(#[from] crate::mesh::MeshError),
+    /// Building or running the solver model failed.
+    #[error(transparent)]
+    Solver(#[from] crate::solver::SolverError),
+    /// A load could not be set up.
+    #[error(transparent)]
+    Load(#[from] crate::solver::loads::LoadError),
+    /// An injury metric, sensor or threshold is invalid.
+    #[error(transparent)]
+    Injury(#[from] crate::injury::InjuryError),
     /// A broken internal invariant (a bug, reported instead of panicking).
     #[error("internal error: {0}")]
     Internal(String),
