@@ -63,6 +63,12 @@ pub enum SolverError {
         /// Time (s).
         time: f64,
     },
+    /// The impactor's position, velocity or contact force is not finite.
+    #[error("impactor: non-finite position, velocity or contact force at t = {time} s")]
+    NonFiniteImpactor {
+        /// Time (s).
+        time: f64,
+    },
     /// The requested time step exceeds the stable one.
     #[error("time step {dt} s exceeds the stable step {stable} s of {kind} element {element}")]
     UnstableTimeStep {

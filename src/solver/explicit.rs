@@ -73,6 +73,7 @@ use nalgebra::Matrix3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::contact::{Impactor, ImpactorState};
 use super::error::{invalid, ElementKind, SolverError};
 use super::{hex8, tet4};
 use crate::material::tensor::{to_sym6, Sym6};
@@ -156,6 +157,9 @@ pub struct SolverConfig {
     pub constraints: Vec<VelocityConstraint>,
     /// Selective mass scaling to a target time step (module doc); `None` (default): none.
     pub mass_scaling: Option<MassScaling>,
+    /// A rigid impactor with a pad against the exterior nodes ([`super::contact`]); its
+    /// state is [`SolverState::impactor`]. `None` (default): none.
+    pub impactor: Option<Impactor>,
 }
 
 /// Selective (variable) mass scaling parameters: the density of each element whose step
@@ -247,6 +251,7 @@ impl Default for SolverConfig {
             t0: 0.0,
             constraints: Vec::new(),
             mass_scaling: None,
+            impactor: None,
         }
     }
 }
@@ -262,25 +267,51 @@ pub struct Energies {
     pub internal: f64,
     /// Stored hourglass energy ½ Σ k q² at the last force evaluation.
     pub hourglass: f64,
-    /// Work of the external forces and of the reactions at prescribed velocities.
+    /// Work of the external forces and of the reactions at prescribed velocities (the
+    /// impactor's contact forces are not in it: see [`Self::pad_work`]).
     pub external: f64,
+    /// Kinetic energy ½ M |V|² of the impactor at the last half step (0 without one).
+    #[serde(default)]
+    pub impactor_kinetic: f64,
+    /// Kinetic energy of the impactor's initial velocity.
+    #[serde(default)]
+    pub initial_impactor_kinetic: f64,
+    /// Work absorbed by the impactor's pad, −(work of the contact forces on the body and
+    /// on the impactor) ([`super::contact`]); stored + dissipated.
+    #[serde(default)]
+    pub pad_work: f64,
+    /// Elastic energy stored in the pad at the last contact evaluation.
+    #[serde(default)]
+    pub pad_stored: f64,
 }
 
 impl Energies {
-    /// Energy balance error 100 |K + W_int − W_ext − K0| / max(K, |W_int|, |W_ext|, K0) (%);
-    /// 0 when nothing moved.
+    /// Energy balance error 100 |E| / max(K, |W_int|, |W_ext|, K0, K_imp, K0_imp,
+    /// |W_pad|) (%) with E = K + K_imp + W_int + W_pad − W_ext − K0 − K0_imp (impactor
+    /// terms zero without one); 0 when nothing moved.
     pub fn balance_error_percent(&self) -> f64 {
-        let e = self.kinetic + self.internal - self.external - self.initial_kinetic;
+        let e = self.kinetic + self.impactor_kinetic + self.internal + self.pad_work
+            - self.external
+            - self.initial_kinetic
+            - self.initial_impactor_kinetic;
         let s = self
             .kinetic
             .max(self.internal.abs())
             .max(self.external.abs())
-            .max(self.initial_kinetic);
+            .max(self.initial_kinetic)
+            .max(self.impactor_kinetic)
+            .max(self.initial_impactor_kinetic)
+            .max(self.pad_work.abs());
         if s > 0.0 {
             100.0 * e.abs() / s
         } else {
             0.0
         }
+    }
+
+    /// Energy dissipated by the pad, W_pad − stored (J).
+    pub fn pad_dissipated(&self) -> f64 {
+        self.pad_work - self.pad_stored
     }
 }
 
@@ -305,6 +336,10 @@ pub struct SolverState {
     pub tet_points: Vec<PointState>,
     /// Energy account.
     pub energies: Energies,
+    /// State of the impactor ([`SolverConfig::impactor`]): position, velocity, contact
+    /// force; `None` without one.
+    #[serde(default)]
+    pub impactor: Option<ImpactorState>,
 }
 
 impl SolverState {
@@ -344,7 +379,11 @@ pub struct Scratch {
     elem: Vec<ElemRecord>,
     tet_volume: Vec<f64>,
     slot_volume: Vec<f64>,
-    node_energy: Vec<[f64; 3]>,
+    node_energy: Vec<[f64; 4]>,
+    /// Contact force of each impactor candidate node (N).
+    contact_candidate: Vec<[f64; 3]>,
+    /// Contact force per node (N); empty without an impactor.
+    contact: Vec<[f64; 3]>,
 }
 
 impl Scratch {
@@ -370,6 +409,10 @@ impl Scratch {
     /// Stored hourglass energy ½ k Σ q² (J) of each hexahedron at the last evaluation.
     pub fn hex_hourglass_energy(&self) -> &[f64] {
         &self.hex_hourglass
+    }
+    /// Impactor contact force per node (N) of the last step (empty without an impactor).
+    pub fn contact_forces(&self) -> &[[f64; 3]] {
+        &self.contact
     }
 }
 
@@ -536,6 +579,10 @@ impl Model {
                     format!("{} must be finite and ≥ 0", ms.warn_above),
                 ));
             }
+        }
+        if let Some(imp) = &config.impactor {
+            imp.check_nodes(nn)
+                .map_err(|e| invalid("config.impactor", e.to_string()))?;
         }
         let nm = materials.len();
         let check_conn =
@@ -776,6 +823,10 @@ impl Model {
     pub fn dt(&self) -> f64 {
         self.dt
     }
+    /// The configuration the model was built with.
+    pub fn config(&self) -> &SolverConfig {
+        &self.config
+    }
     /// Lumped nodal masses (kg).
     pub fn mass(&self) -> &[f64] {
         &self.mass
@@ -944,6 +995,7 @@ impl Model {
             hex_points: vec![PointState::default(); self.mesh.hex.len()],
             tet_points: vec![PointState::default(); self.mesh.tet.len()],
             energies: Energies::default(),
+            impactor: self.config.impactor.as_ref().map(|i| i.initial_state()),
         }
     }
 
@@ -965,7 +1017,16 @@ impl Model {
             ],
             tet_volume: vec![0.0; nt],
             slot_volume: vec![0.0; self.slot_v0.len()],
-            node_energy: vec![[0.0; 3]; nn],
+            node_energy: vec![[0.0; 4]; nn],
+            contact_candidate: vec![
+                [0.0; 3];
+                self.config.impactor.as_ref().map_or(0, |i| i.nodes().len())
+            ],
+            contact: if self.config.impactor.is_some() {
+                vec![[0.0; 3]; nn]
+            } else {
+                Vec::new()
+            },
         }
     }
 
@@ -978,7 +1039,14 @@ impl Model {
             && scratch.internal.len() == nn
             && scratch.external.len() == nn
             && scratch.elem_force.len() == 8 * self.mesh.hex.len() + 4 * self.mesh.tet.len()
-            && scratch.slot_volume.len() == self.slot_v0.len();
+            && scratch.slot_volume.len() == self.slot_v0.len()
+            && state.impactor.is_some() == self.config.impactor.is_some()
+            && scratch.contact.len()
+                == if self.config.impactor.is_some() {
+                    nn
+                } else {
+                    0
+                };
         if !ok {
             return Err(invalid("state/scratch", "sizes do not match this model"));
         }
@@ -1220,12 +1288,35 @@ impl Model {
                 .zip(&self.mass)
                 .map(|(v, m)| 0.5 * m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
                 .sum();
+            if let (Some(imp), Some(ist)) = (&self.config.impactor, &state.impactor) {
+                let v = ist.velocity;
+                state.energies.initial_impactor_kinetic =
+                    0.5 * imp.mass() * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            }
         }
         self.forces(state, scratch);
         let dt = self.dt;
         let dtv = if state.step == 0 { 0.5 * dt } else { dt };
+        // Impactor contact at t_n from u^n and the last half-step velocities.
+        let contact_total = match (&self.config.impactor, &mut state.impactor) {
+            (Some(imp), Some(ist)) => {
+                let total = imp.contact_forces(
+                    ist,
+                    &self.mesh.nodes,
+                    &state.displacement,
+                    &state.velocity,
+                    &mut scratch.contact_candidate,
+                );
+                for (&n, f) in imp.nodes().iter().zip(&scratch.contact_candidate) {
+                    scratch.contact[n as usize] = *f;
+                }
+                Some(total)
+            }
+            _ => None,
+        };
         let fi = &scratch.internal[..];
         let fe = &scratch.external[..];
+        let fc = &scratch.contact[..];
         state
             .displacement
             .par_chunks_mut(NODE_CHUNK)
@@ -1237,18 +1328,21 @@ impl Model {
                     let n = c * NODE_CHUNK + k;
                     let m = self.mass[n];
                     let mask = self.bc_mask[n];
-                    let (mut wi, mut we, mut ke) = (0.0, 0.0, 0.0);
+                    let fcn = fc.get(n).copied().unwrap_or([0.0; 3]);
+                    let (mut wi, mut we, mut ke, mut wc) = (0.0, 0.0, 0.0, 0.0);
                     for d in 0..3 {
                         let vo = vc[k][d];
                         let vn = if mask & (1 << d) != 0 {
                             self.bc_velocity[n][d]
                         } else {
-                            vo + dtv * (fe[n][d] - fi[n][d]) / m
+                            vo + dtv * (fe[n][d] + fcn[d] - fi[n][d]) / m
                         };
                         let vbar = 0.5 * (vo + vn);
                         wi += vbar * dtv * fi[n][d];
+                        let w_contact = vbar * dtv * fcn[d];
+                        wc += w_contact;
                         we += if mask & (1 << d) != 0 {
-                            vbar * (m * (vn - vo) + dtv * fi[n][d])
+                            vbar * (m * (vn - vo) + dtv * fi[n][d]) - w_contact
                         } else {
                             vbar * dtv * fe[n][d]
                         };
@@ -1256,19 +1350,37 @@ impl Model {
                         vc[k][d] = vn;
                         uc[k][d] += dt * vn;
                     }
-                    ec[k] = [wi, we, ke];
+                    ec[k] = [wi, we, ke, wc];
                 }
             });
-        let (mut wi, mut we, mut ke) = (0.0, 0.0, 0.0);
+        let (mut wi, mut we, mut ke, mut wc) = (0.0, 0.0, 0.0, 0.0);
         for e in &scratch.node_energy {
             wi += e[0];
             we += e[1];
             ke += e[2];
+            wc += e[3];
         }
         state.energies.internal += wi;
         state.energies.external += we;
         state.energies.kinetic = ke;
         state.energies.hourglass = scratch.hex_hourglass.iter().sum();
+        if let (Some(imp), Some(ist), Some(f)) =
+            (&self.config.impactor, &mut state.impactor, contact_total)
+        {
+            // The impactor's leapfrog: V^{n+1/2} = V^{n−1/2} − Δt_v F/M, X^{n+1} = X^n + Δt V.
+            let (mut w_imp, mut k_imp) = (0.0, 0.0);
+            for (d, fd) in f.iter().enumerate() {
+                let vo = ist.velocity[d];
+                let vn = vo - dtv * fd / imp.mass();
+                w_imp -= 0.5 * (vo + vn) * dtv * fd;
+                k_imp += 0.5 * imp.mass() * vn * vn;
+                ist.velocity[d] = vn;
+                ist.position[d] += dt * vn;
+            }
+            state.energies.pad_work -= wc + w_imp;
+            state.energies.impactor_kinetic = k_imp;
+            state.energies.pad_stored = ist.pad_stored;
+        }
         state.step += 1;
         if state.step % self.config.check_interval == 0 {
             self.check(state, scratch)?;
@@ -1310,6 +1422,12 @@ impl Model {
             });
         }
         let time = state.time();
+        if let Some(ist) = &state.impactor {
+            let ok = |a: [f64; 3]| a.iter().all(|c| c.is_finite());
+            if !(ok(ist.position) && ok(ist.velocity) && ok(ist.force)) {
+                return Err(SolverError::NonFiniteImpactor { time });
+            }
+        }
         for (node, (u, v)) in state.displacement.iter().zip(&state.velocity).enumerate() {
             if !u.iter().all(|c| c.is_finite()) {
                 return Err(SolverError::NonFiniteNode {
@@ -1330,7 +1448,8 @@ impl Model {
     }
 
     /// Runs `steps` steps; before each, the external forces are zeroed and `load(t_n, f)`
-    /// fills them (N). Ends with a health check.
+    /// fills them (N). Ends with a health check. (Same as [`Self::run_with`] with a load
+    /// that ignores the motion.)
     pub fn run<L: FnMut(f64, &mut [[f64; 3]])>(
         &self,
         state: &mut SolverState,
@@ -1338,9 +1457,32 @@ impl Model {
         steps: u64,
         mut load: L,
     ) -> Result<(), SolverError> {
+        self.run_with(state, scratch, steps, |t, _u, _v, f| load(t, f))
+    }
+
+    /// Runs `steps` steps; before each, the external forces are zeroed and
+    /// `load(t_n, u, v, f)` fills them (N) from the time t_n (s), the displacements u^n (m)
+    /// and the last half-step velocities v^{n−1/2} (m/s; v^0 before the first step), e.g.
+    /// for a follower or contact load. The impactor of [`SolverConfig::impactor`] is applied
+    /// by [`Self::step`] itself, not through `load`. Ends with a health check.
+    pub fn run_with<L>(
+        &self,
+        state: &mut SolverState,
+        scratch: &mut Scratch,
+        steps: u64,
+        mut load: L,
+    ) -> Result<(), SolverError>
+    where
+        L: FnMut(f64, &[[f64; 3]], &[[f64; 3]], &mut [[f64; 3]]),
+    {
         for _ in 0..steps {
             scratch.external.fill([0.0; 3]);
-            load(state.time(), &mut scratch.external);
+            load(
+                state.time(),
+                &state.displacement,
+                &state.velocity,
+                &mut scratch.external,
+            );
             self.step(state, scratch)?;
         }
         self.check(state, scratch)

@@ -8,6 +8,7 @@
 //!   leapfrog step), [`SolverState`] (serde) and [`Scratch`].
 //! - [`from_mesh`]: the mesher's mesh and the material library to the solver's arrays.
 //! - [`loads`]: force patch and planar incident-wave (blast) pressure on the exterior.
+//! - [`contact`]: a rigid impactor with a pad (node-to-surface penalty), impact site.
 //! - [`block`]: structured block meshes for tests and benchmarks.
 //!
 //! Units: SI (m, kg, s, N, Pa, J). The formulas are in each module's documentation.
@@ -36,6 +37,7 @@
 //! ```
 
 pub mod block;
+pub mod contact;
 pub mod error;
 pub mod explicit;
 pub mod from_mesh;
@@ -43,6 +45,7 @@ pub mod hex8;
 pub mod loads;
 pub mod tet4;
 
+pub use contact::{impact_site, ImpactSite, Impactor, ImpactorFace, ImpactorState, PadLaw};
 pub use error::{ElementKind, SolverError};
 pub use explicit::{
     Energies, MassScaling, MassScalingReport, Mesh, Model, Scratch, SolverConfig, SolverState,
