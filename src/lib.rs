@@ -11,6 +11,7 @@
 pub mod anatomy;
 pub mod geom;
 pub mod image;
+pub mod injury;
 pub mod material;
 pub mod mesh;
 pub mod plot;
