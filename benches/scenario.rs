@@ -22,7 +22,15 @@ fn main() {
     println!("Nahum case, {ms} ms simulated, VTU frames every 1 ms, CSV rows every 0.1 ms, injury sampled every 10 µs");
     println!(
         "{:>5} {:>7} {:>8} {:>7} {:>7} {:>9} {:>12} {:>12} {:>10}",
-        "h mm", "threads", "elements", "dt µs", "steps", "loop s", "Mcycles/s", "per core", "tracking %"
+        "h mm",
+        "threads",
+        "elements",
+        "dt µs",
+        "steps",
+        "loop s",
+        "Mcycles/s",
+        "per core",
+        "tracking %"
     );
     for h in [6.0, 4.0] {
         for threads in [1usize, 2] {
@@ -55,7 +63,9 @@ fn main() {
                 r * 1e-6,
                 r * 1e-6 / threads as f64,
                 median(share),
-                s.stopped.map(|e| format!("  (stopped: {e})")).unwrap_or_default()
+                s.stopped
+                    .map(|e| format!("  (stopped: {e})"))
+                    .unwrap_or_default()
             );
         }
     }

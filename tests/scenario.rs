@@ -60,7 +60,10 @@ fn nahum_impactor_at_coarse_size_writes_everything_and_balances_momentum() {
     assert!(p[1] < 0.0 && p[2] < 0.0, "{p:?}");
     assert!(s.peak_force.0 > 0.0 && s.max_energy_error_percent < 2.0);
     let report = std::fs::read_to_string(dir.path().join("report.txt")).unwrap();
-    assert!(report.contains("literature") && report.contains("pad law"), "{report}");
+    assert!(
+        report.contains("literature") && report.contains("pad law"),
+        "{report}"
+    );
 }
 
 #[test]
@@ -86,7 +89,10 @@ fn bad_input_is_refused_before_any_step() {
     let o = quiet(dir.path());
     let mut c = ScenarioConfig::nahum(H);
     c.thresholds.strain = 0.0;
-    assert!(run(&c, &o).unwrap_err().to_string().contains("strain threshold"));
+    assert!(run(&c, &o)
+        .unwrap_err()
+        .to_string()
+        .contains("strain threshold"));
     let mut c = ScenarioConfig::nahum(H);
     c.end_time = -1.0;
     assert!(run(&c, &o).unwrap_err().to_string().contains("end time"));

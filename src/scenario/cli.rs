@@ -102,10 +102,13 @@ pub fn parse_time(s: &str, flag: &str) -> Result<f64, ScenarioError> {
     } else {
         (t, 1.0)
     };
-    let v: f64 = num.trim().parse().map_err(|_| ScenarioError::InvalidOption {
-        name: flag.into(),
-        reason: format!("\"{s}\" is not a time with an optional unit s, ms or us"),
-    })?;
+    let v: f64 = num
+        .trim()
+        .parse()
+        .map_err(|_| ScenarioError::InvalidOption {
+            name: flag.into(),
+            reason: format!("\"{s}\" is not a time with an optional unit s, ms or us"),
+        })?;
     let v = v * scale;
     if !(v > 0.0 && v.is_finite()) {
         return Err(ScenarioError::InvalidOption {

@@ -471,22 +471,38 @@ mod tests {
         assert!(c.validate().unwrap_err().to_string().contains("end time"));
         let mut c = ScenarioConfig::nahum(6e-3);
         c.thresholds.pressure = -1.0;
-        assert!(c.validate().unwrap_err().to_string().contains("pressure threshold"));
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("pressure threshold"));
         let mut c = ScenarioConfig::blast(6e-3);
         if let LoadSpec::Blast { direction, .. } = &mut c.loads[0] {
             *direction = [0.0; 3];
         }
-        assert!(c.validate().unwrap_err().to_string().contains("loads[0].direction"));
+        assert!(c
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("loads[0].direction"));
         let mut c = ScenarioConfig::nahum(6e-3);
         c.sensors = Some(vec![
-            SensorSpec { name: "a".into(), position: [0.0; 3] },
-            SensorSpec { name: "a".into(), position: [0.0; 3] },
+            SensorSpec {
+                name: "a".into(),
+                position: [0.0; 3],
+            },
+            SensorSpec {
+                name: "a".into(),
+                position: [0.0; 3],
+            },
         ]);
         assert!(c.validate().unwrap_err().to_string().contains("used twice"));
         let text = serde_json::to_string(&ScenarioConfig::nahum(6e-3))
             .unwrap()
             .replace("\"end_time\"", "\"end_tme\"");
-        let e = ScenarioConfig::from_json(&text, "my.json").unwrap_err().to_string();
+        let e = ScenarioConfig::from_json(&text, "my.json")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("my.json") && e.contains("end_tme"), "{e}");
     }
 }

@@ -5,7 +5,6 @@
 use std::fmt::Write as _;
 use std::path::PathBuf;
 
-use super::history::History;
 use super::plots::{injury_maps, line_plot, Curve, Cut, MapClass, Reference};
 use super::run::{Case, RunSummary};
 use super::ScenarioError;
@@ -23,14 +22,16 @@ pub mod nahum_literature {
     pub const OCCIPITAL: f64 = -60e3;
 }
 
-/// Brain density used in the ρ·a·L check, kg/m³ (Table A1 grey/white matter).
+/// Brain density used in the ρ·a·L check, kg/m³: that of the first structure of the
+/// injury selection (Table A1; 1040 kg/m³ for grey and white matter).
 fn brain_density(case: &Case) -> f64 {
-    use crate::material::SolidMaterial;
     let lib = crate::material::MaterialLibrary::default();
-    lib.material_for_structure("brain_grey")
-        .ok()
-        .and_then(|m| m.as_solid().map(|s| s.density()))
-        .unwrap_or_else(|| case.mass / 1.0)
+    case.tracker
+        .selection()
+        .keys()
+        .first()
+        .and_then(|k| lib.material_for_structure(k).ok())
+        .map_or(f64::NAN, |(_, m)| m.density())
 }
 
 fn is_nahum(case: &Case) -> bool {
@@ -39,7 +40,11 @@ fn is_nahum(case: &Case) -> bool {
 
 /// Draws the figures of a run into its folder: sensor pressures, injured volumes, force,
 /// acceleration, injury maps. Returns the files written.
-pub(crate) fn figures(case: &Case, h: &super::run::Histories, s: &RunSummary) -> Result<Vec<PathBuf>, ScenarioError> {
+pub(crate) fn figures(
+    case: &Case,
+    h: &super::run::Histories,
+    s: &RunSummary,
+) -> Result<Vec<PathBuf>, ScenarioError> {
     let dir = &s.out_dir;
     let mut files = Vec::new();
     let ms: Vec<f64> = h.sensors.times().iter().map(|t| t * 1e3).collect();
@@ -54,26 +59,47 @@ pub(crate) fn figures(case: &Case, h: &super::run::Histories, s: &RunSummary) ->
         .skip(1)
         .map(|c| {
             let v = h.sensors.column(&c.name).unwrap_or_default();
-            (c.name.replace("pressure ", ""), v.iter().map(|p| p * 1e-3).collect())
+            (
+                c.name.replace("pressure ", ""),
+                v.iter().map(|p| p * 1e-3).collect(),
+            )
         })
         .collect();
     let curves: Vec<Curve<'_>> = cols
         .iter()
-        .map(|(n, v)| Curve { label: n.clone(), values: v })
+        .map(|(n, v)| Curve {
+            label: n.clone(),
+            values: v,
+        })
         .collect();
     let mut refs = Vec::new();
     if is_nahum(case) {
         for (i, (n, _)) in cols.iter().enumerate() {
             if n == "frontal" {
-                refs.push(Reference { label: "frontal, Nahum (≈ +140 kPa)".into(), value: nahum_literature::FRONTAL * 1e-3, curve: i });
+                refs.push(Reference {
+                    label: "frontal, Nahum (≈ +140 kPa)".into(),
+                    value: nahum_literature::FRONTAL * 1e-3,
+                    curve: i,
+                });
             }
             if n == "occipital" {
-                refs.push(Reference { label: "occipital, Nahum (≈ −60 kPa)".into(), value: nahum_literature::OCCIPITAL * 1e-3, curve: i });
+                refs.push(Reference {
+                    label: "occipital, Nahum (≈ −60 kPa)".into(),
+                    value: nahum_literature::OCCIPITAL * 1e-3,
+                    curve: i,
+                });
             }
         }
     }
     let p = dir.join("pressures.png");
-    line_plot(&p, &format!("{}: intracranial pressure at the sensors", case.config.name), "pressure [kPa]", &ms, &curves, &refs)?;
+    line_plot(
+        &p,
+        &format!("{}: intracranial pressure at the sensors", case.config.name),
+        "pressure [kPa]",
+        &ms,
+        &curves,
+        &refs,
+    )?;
     files.push(p);
     // Injured volume (%), as the paper's Figure 9(c).
     let names = ["injured pressure", "injured strain", "injured von_mises"];
@@ -83,30 +109,84 @@ pub(crate) fn figures(case: &Case, h: &super::run::Histories, s: &RunSummary) ->
         format!("MPS > {:.0} %", th.strain * 1e2),
         format!("von Mises > {:.0} kPa", th.von_mises * 1e-3),
     ];
-    let vols: Vec<Vec<f64>> = names.iter().map(|n| h.injury.column(n).unwrap_or_default()).collect();
-    let curves: Vec<Curve<'_>> = vols.iter().zip(&labels).map(|(v, l)| Curve { label: l.clone(), values: v }).collect();
+    let vols: Vec<Vec<f64>> = names
+        .iter()
+        .map(|n| h.injury.column(n).unwrap_or_default())
+        .collect();
+    let curves: Vec<Curve<'_>> = vols
+        .iter()
+        .zip(&labels)
+        .map(|(v, l)| Curve {
+            label: l.clone(),
+            values: v,
+        })
+        .collect();
     let p = dir.join("injured_volume.png");
-    line_plot(&p, &format!("{}: cumulative injured brain volume", case.config.name), "injured volume [% of brain]", &ms, &curves, &[])?;
+    line_plot(
+        &p,
+        &format!("{}: cumulative injured brain volume", case.config.name),
+        "injured volume [% of brain]",
+        &ms,
+        &curves,
+        &[],
+    )?;
     files.push(p);
     // Force on the head (kN).
-    let f: Vec<f64> = h.loads.column("force").unwrap_or_default().iter().map(|x| x * 1e-3).collect();
+    let f: Vec<f64> = h
+        .loads
+        .column("force")
+        .unwrap_or_default()
+        .iter()
+        .map(|x| x * 1e-3)
+        .collect();
     let refs = if is_nahum(case) {
-        vec![Reference { label: "Nahum peak (≈ 7.9 kN)".into(), value: nahum_literature::PEAK_FORCE * 1e-3, curve: 0 }]
+        vec![Reference {
+            label: "Nahum peak (≈ 7.9 kN)".into(),
+            value: nahum_literature::PEAK_FORCE * 1e-3,
+            curve: 0,
+        }]
     } else {
         vec![]
     };
     let p = dir.join("force.png");
-    line_plot(&p, &format!("{}: resultant force on the head", case.config.name), "force [kN]", &ms, &[Curve { label: "|F|".into(), values: &f }], &refs)?;
+    line_plot(
+        &p,
+        &format!("{}: resultant force on the head", case.config.name),
+        "force [kN]",
+        &ms,
+        &[Curve {
+            label: "|F|".into(),
+            values: &f,
+        }],
+        &refs,
+    )?;
     files.push(p);
     // Skull acceleration (g).
-    let a = h.kinematics.column("skull cg acceleration").unwrap_or_default();
+    let a = h
+        .kinematics
+        .column("skull cg acceleration")
+        .unwrap_or_default();
     let refs = if is_nahum(case) {
-        vec![Reference { label: "Nahum peak (≈ 200 g)".into(), value: 200.0, curve: 0 }]
+        vec![Reference {
+            label: "Nahum peak (≈ 200 g)".into(),
+            value: 200.0,
+            curve: 0,
+        }]
     } else {
         vec![]
     };
     let p = dir.join("acceleration.png");
-    line_plot(&p, &format!("{}: skull centre-of-mass acceleration", case.config.name), "acceleration [g]", &ms, &[Curve { label: "|a|".into(), values: &a }], &refs)?;
+    line_plot(
+        &p,
+        &format!("{}: skull centre-of-mass acceleration", case.config.name),
+        "acceleration [g]",
+        &ms,
+        &[Curve {
+            label: "|a|".into(),
+            values: &a,
+        }],
+        &refs,
+    )?;
     files.push(p);
     // Injury maps (cumulative), sagittal through the mid-plane, axial through the brain.
     let nel = case.model.mesh().hex.len() + case.model.mesh().tet.len();
@@ -125,7 +205,11 @@ pub(crate) fn figures(case: &Case, h: &super::run::Histories, s: &RunSummary) ->
     let (cx, cz) = brain_centre(case);
     let hsz = case.config.mesh.element_size;
     let cuts = [Cut::Sagittal(cx + 0.25 * hsz), Cut::Axial(cz + 0.25 * hsz)];
-    let crit: Vec<(&str, &[MapClass])> = labels.iter().map(|l| l.as_str()).zip(classes.iter().map(|v| v.as_slice())).collect();
+    let crit: Vec<(&str, &[MapClass])> = labels
+        .iter()
+        .map(|l| l.as_str())
+        .zip(classes.iter().map(|v| v.as_slice()))
+        .collect();
     let p = dir.join("injury_maps.png");
     injury_maps(&p, case.model.mesh(), &crit, &cuts, (hsz / 3.0).max(0.5e-3))?;
     files.push(p);
@@ -197,10 +281,18 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
         }
         Some(e) => {
             let _ = writeln!(r, "status: STOPPED EARLY — {e}");
-            let _ = writeln!(r, "        (every output up to {:.3} ms was written)", s.time * 1e3);
+            let _ = writeln!(
+                r,
+                "        (every output up to {:.3} ms was written)",
+                s.time * 1e3
+            );
         }
     }
-    let _ = writeln!(r, "largest energy balance error: {:.3} %", s.max_energy_error_percent);
+    let _ = writeln!(
+        r,
+        "largest energy balance error: {:.3} %",
+        s.max_energy_error_percent
+    );
     if let Some(LoadLine(l)) = load_line(case) {
         let _ = writeln!(r, "{l}");
     }
@@ -220,14 +312,34 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
         );
     }
     let i = &s.injury;
-    let _ = writeln!(r, "\ninjury (cumulative, brain volume {:.1} mL):", i.selection_volume * 1e6);
+    let _ = writeln!(
+        r,
+        "\ninjury (cumulative, brain volume {:.1} mL):",
+        i.selection_volume * 1e6
+    );
     let th = &case.config.thresholds;
     for (name, v, t) in [
-        ("pressure", i.pressure, format!("{:.0} kPa", th.pressure * 1e-3)),
-        ("max principal strain", i.strain, format!("{:.1} %", th.strain * 1e2)),
-        ("von Mises", i.von_mises, format!("{:.0} kPa", th.von_mises * 1e-3)),
+        (
+            "pressure",
+            i.pressure,
+            format!("{:.0} kPa", th.pressure * 1e-3),
+        ),
+        (
+            "max principal strain",
+            i.strain,
+            format!("{:.1} %", th.strain * 1e2),
+        ),
+        (
+            "von Mises",
+            i.von_mises,
+            format!("{:.0} kPa", th.von_mises * 1e-3),
+        ),
     ] {
-        let _ = writeln!(r, "  {name:<22} > {t:<9} {:>7.3} %  {:>8.2} mL", v.percent, v.millilitres);
+        let _ = writeln!(
+            r,
+            "  {name:<22} > {t:<9} {:>7.3} %  {:>8.2} mL",
+            v.percent, v.millilitres
+        );
     }
     let _ = writeln!(
         r,
@@ -239,10 +351,22 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
         i.max_von_mises * 1e-3
     );
     if let Some(c) = i.coup {
-        let _ = writeln!(r, "  peak coup pressure {:.1} kPa (element {}, {:.3} ms)", c.value * 1e-3, c.element, c.time * 1e3);
+        let _ = writeln!(
+            r,
+            "  peak coup pressure {:.1} kPa (element {}, {:.3} ms)",
+            c.value * 1e-3,
+            c.element,
+            c.time * 1e3
+        );
     }
     if let Some(c) = i.contrecoup {
-        let _ = writeln!(r, "  peak contrecoup pressure {:.1} kPa (element {}, {:.3} ms)", c.value * 1e-3, c.element, c.time * 1e3);
+        let _ = writeln!(
+            r,
+            "  peak contrecoup pressure {:.1} kPa (element {}, {:.3} ms)",
+            c.value * 1e-3,
+            c.element,
+            c.time * 1e3
+        );
     }
     let _ = writeln!(
         r,
@@ -268,8 +392,19 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
     let coup = find("frontal");
     let contre = find("posterior_fossa").or_else(|| find("occipital"));
     if let (Some(c), Some(k)) = (coup, contre) {
-        let _ = writeln!(r, "  coup (frontal) peak {:+.1} kPa > 0 [{}]", c.max.0 * 1e-3, if c.max.0 > 0.0 { "pass" } else { "FAIL" });
-        let _ = writeln!(r, "  contrecoup ({}) peak {:+.1} kPa < 0 [{}]", k.name, k.min.0 * 1e-3, if k.min.0 < 0.0 { "pass" } else { "FAIL" });
+        let _ = writeln!(
+            r,
+            "  coup (frontal) peak {:+.1} kPa > 0 [{}]",
+            c.max.0 * 1e-3,
+            if c.max.0 > 0.0 { "pass" } else { "FAIL" }
+        );
+        let _ = writeln!(
+            r,
+            "  contrecoup ({}) peak {:+.1} kPa < 0 [{}]",
+            k.name,
+            k.min.0 * 1e-3,
+            if k.min.0 < 0.0 { "pass" } else { "FAIL" }
+        );
         if let Some(d) = case.impact_direction {
             let l = dot(sub(k.position, c.position), d).abs();
             let rho = brain_density(case);
@@ -289,17 +424,51 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
     }
     if is_nahum(case) {
         let _ = writeln!(r, "\nNahum experiment 37, literature values (approximate, validation.md) against this run:");
-        let _ = writeln!(r, "  {:<28} {:>12} {:>12} {:>8}", "quantity", "literature", "this run", "diff");
+        let _ = writeln!(
+            r,
+            "  {:<28} {:>12} {:>12} {:>8}",
+            "quantity", "literature", "this run", "diff"
+        );
         let mut row = |q: &str, lit: f64, got: f64, unit: &str, scale: f64| {
-            let _ = writeln!(r, "  {q:<28} {:>9.1} {unit:<2} {:>9.1} {unit:<2} {:>8}", lit * scale, got * scale, pct(got, lit));
+            let _ = writeln!(
+                r,
+                "  {q:<28} {:>9.1} {unit:<2} {:>9.1} {unit:<2} {:>8}",
+                lit * scale,
+                got * scale,
+                pct(got, lit)
+            );
         };
-        row("peak impact force", nahum_literature::PEAK_FORCE, s.peak_force.0, "kN", 1e-3);
-        row("peak head acceleration", nahum_literature::PEAK_ACCELERATION, s.peak_acceleration.0, "g", 1.0 / crate::injury::kinematics::G);
+        row(
+            "peak impact force",
+            nahum_literature::PEAK_FORCE,
+            s.peak_force.0,
+            "kN",
+            1e-3,
+        );
+        row(
+            "peak head acceleration",
+            nahum_literature::PEAK_ACCELERATION,
+            s.peak_acceleration.0,
+            "g",
+            1.0 / crate::injury::kinematics::G,
+        );
         if let Some(c) = coup {
-            row("frontal (coup) peak", nahum_literature::FRONTAL, c.max.0, "kPa", 1e-3);
+            row(
+                "frontal (coup) peak",
+                nahum_literature::FRONTAL,
+                c.max.0,
+                "kPa",
+                1e-3,
+            );
         }
         if let Some(o) = find("occipital") {
-            row("occipital (contrecoup) peak", nahum_literature::OCCIPITAL, o.min.0, "kPa", 1e-3);
+            row(
+                "occipital (contrecoup) peak",
+                nahum_literature::OCCIPITAL,
+                o.min.0,
+                "kPa",
+                1e-3,
+            );
         }
         if let Some(p) = find("parietal") {
             let _ = writeln!(r, "  parietal peak: literature positive, well below the frontal one; this run {:+.1} kPa", p.max.0 * 1e-3);
@@ -325,7 +494,8 @@ fn load_line(case: &Case) -> Option<LoadLine> {
         site[0] * 1e3,
         site[1] * 1e3,
         site[2] * 1e3,
-        case.impact_direction.map(|d| d.map(|c| (c * 1e3).round() / 1e3))
+        case.impact_direction
+            .map(|d| d.map(|c| (c * 1e3).round() / 1e3))
     )))
 }
 

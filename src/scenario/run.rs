@@ -23,6 +23,11 @@ use super::history::{Column, History};
 use super::ScenarioError;
 use crate::anatomy::{default_head, StructureTable};
 use crate::image::{read_labels, LabelVolume};
+use crate::injury::kinematics::SkullKinematics;
+use crate::injury::sensors::{Sensor, SensorSet};
+use crate::injury::{
+    Criterion, Field, InjurySummary, InjuryTracker, Selection, Thresholds, TrackerOptions,
+};
 use crate::material::MaterialLibrary;
 use crate::mesh::{build_mesh, Mesh as FeMesh};
 use crate::solver::contact::{impact_site, Impactor, ImpactorFace, PadLaw};
@@ -91,9 +96,7 @@ fn unit(d: [f64; 3]) -> [f64; 3] {
     d.map(|c| c / n)
 }
 
-fn load_head(
-    source: &HeadSource,
-) -> Result<(LabelVolume, Option<LabelVolume>), ScenarioError> {
+fn load_head(source: &HeadSource) -> Result<(LabelVolume, Option<LabelVolume>), ScenarioError> {
     match source {
         HeadSource::Default => {
             let (l, c) = default_head()?;
@@ -151,12 +154,20 @@ impl Case {
         let mass_vec = probe.mass().to_vec();
         drop(probe);
         let mass: f64 = mass_vec.iter().sum();
-        let site_for = |dir: [f64; 3], given: Option<[f64; 3]>| -> Result<[f64; 3], ScenarioError> {
-            match given {
-                Some(p) => Ok(p),
-                None => Ok(impact_site(&mesh.nodes, &mesh.exterior, &mass_vec, dir, config.mesh.element_size)?.point),
-            }
-        };
+        let site_for =
+            |dir: [f64; 3], given: Option<[f64; 3]>| -> Result<[f64; 3], ScenarioError> {
+                match given {
+                    Some(p) => Ok(p),
+                    None => Ok(impact_site(
+                        &mesh.nodes,
+                        &mesh.exterior,
+                        &mass_vec,
+                        dir,
+                        config.mesh.element_size,
+                    )?
+                    .point),
+                }
+            };
         let mut patches = Vec::new();
         let mut waves = Vec::new();
         let (mut impact_site_pt, mut impact_direction) = (None, None);
@@ -219,7 +230,13 @@ impl Case {
                             ))
                         }
                     };
-                    patches.push(ForcePatch::new(&mesh.nodes, &mesh.exterior, s, *radius, history)?);
+                    patches.push(ForcePatch::new(
+                        &mesh.nodes,
+                        &mesh.exterior,
+                        s,
+                        *radius,
+                        history,
+                    )?);
                     impact_site_pt = Some(s);
                     impact_direction = Some(d);
                 }
@@ -259,10 +276,7 @@ impl Case {
             ..TrackerOptions::default()
         };
         let sensor_specs: Vec<Sensor> = match &config.sensors {
-            Some(s) => s
-                .iter()
-                .map(|s| Sensor::new(&s.name, s.position))
-                .collect(),
+            Some(s) => s.iter().map(|s| Sensor::new(&s.name, s.position)).collect(),
             None => Sensor::nahum_defaults(),
         };
         let sensors = SensorSet::locate(&model, &selection, &sensor_specs)?;
@@ -307,7 +321,12 @@ fn upstream_point(mesh: &FeMesh, d: [f64; 3]) -> [f64; 3] {
 /// a flat face normal to `d` through the most protruding exterior node along −d, or a
 /// sphere of radius `r` on the line through the site along `d`, backed off until no
 /// exterior node is inside it.
-fn place_face(mesh: &FeMesh, d: [f64; 3], site: [f64; 3], r: Option<f64>) -> (ImpactorFace, [f64; 3]) {
+fn place_face(
+    mesh: &FeMesh,
+    d: [f64; 3],
+    site: [f64; 3],
+    r: Option<f64>,
+) -> (ImpactorFace, [f64; 3]) {
     use crate::geom::{dist, dot};
     match r {
         None => {
@@ -321,7 +340,11 @@ fn place_face(mesh: &FeMesh, d: [f64; 3], site: [f64; 3], r: Option<f64>) -> (Im
             let back = dot(site, d) - smin;
             (
                 ImpactorFace::Flat { normal: d },
-                [site[0] - back * d[0], site[1] - back * d[1], site[2] - back * d[2]],
+                [
+                    site[0] - back * d[0],
+                    site[1] - back * d[1],
+                    site[2] - back * d[2],
+                ],
             )
         }
         Some(r) => {
@@ -448,11 +471,14 @@ pub(crate) struct Histories {
 }
 
 fn open_histories(dir: &Path, sensors: &[String]) -> Result<Histories, ScenarioError> {
-    let c = Column::new;
+    let c = |n: &str, u: &str| Column::new(n, u);
     Ok(Histories {
         sensors: History::create(
             &dir.join("sensors.csv"),
-            sensors.iter().map(|s| c(format!("pressure {s}"), "Pa")).collect(),
+            sensors
+                .iter()
+                .map(|s| Column::new(format!("pressure {s}"), "Pa"))
+                .collect(),
         )?,
         injury: History::create(
             &dir.join("injury.csv"),
@@ -534,7 +560,11 @@ fn run_in_pool(
     std::fs::write(&cfg_path, text).map_err(|e| ScenarioError::io(&cfg_path, e))?;
     files.push(cfg_path);
     if !opts.quiet {
-        eprintln!("{}: meshing at {} mm…", config.name, config.mesh.element_size * 1e3);
+        eprintln!(
+            "{}: meshing at {} mm…",
+            config.name,
+            config.mesh.element_size * 1e3
+        );
     }
     let mut case = Case::prepare(config)?;
     let dt = case.model.dt();
@@ -597,10 +627,10 @@ fn run_in_pool(
     let loop_start = Instant::now();
     let mut step: u64 = 0;
     // Row at t0 (rest), then one per output interval.
-    let mut write_rows = |case: &mut Case,
-                          scratch: &mut crate::solver::Scratch,
-                          h: &mut Histories,
-                          force: [f64; 3]|
+    let write_rows = |case: &mut Case,
+                      scratch: &mut crate::solver::Scratch,
+                      h: &mut Histories,
+                      force: [f64; 3]|
      -> Result<(f64, f64), ScenarioError> {
         let t = case.state.time();
         let p = case.sensors.pressures(&case.model, &case.state, scratch)?;
@@ -757,10 +787,7 @@ fn run_in_pool(
         if norm(force) > peak_force.0 {
             peak_force = (norm(force), t);
         }
-        if let Err(e) = case
-            .tracker
-            .update(&case.model, &case.state, &scratch)
-        {
+        if let Err(e) = case.tracker.update(&case.model, &case.state, &scratch) {
             stopped = Some(format!("injury sampling at {}: {e}", fmt_ms(t)));
             break;
         }
@@ -808,7 +835,10 @@ fn run_in_pool(
         .names()
         .zip(case.sensors.positions())
         .map(|(name, pos)| {
-            let v = h.sensors.column(&format!("pressure {name}")).unwrap_or_default();
+            let v = h
+                .sensors
+                .column(&format!("pressure {name}"))
+                .unwrap_or_default();
             let (mut mx, mut mn) = ((f64::NEG_INFINITY, 0.0), (f64::INFINITY, 0.0));
             for (&t, &p) in times.iter().zip(&v) {
                 if p > mx.0 {
@@ -826,7 +856,10 @@ fn run_in_pool(
             }
         })
         .collect();
-    let acc_g: Vec<f64> = h.kinematics.column("skull cg acceleration").unwrap_or_default();
+    let acc_g: Vec<f64> = h
+        .kinematics
+        .column("skull cg acceleration")
+        .unwrap_or_default();
     let kt = h.kinematics.times();
     let hic = (
         crate::injury::kinematics::hic(&kt, &acc_g, 15e-3).map_or(0.0, |r| r.value),
