@@ -23,8 +23,9 @@ use super::history::{Column, History};
 use super::ScenarioError;
 use crate::anatomy::{default_head, StructureTable};
 use crate::image::{read_labels, LabelVolume};
-use crate::injury::kinematics::SkullKinematics;
-use crate::injury::sensors::{Sensor, SensorSet};
+use crate::injury::kinematics::{SkullKinematics, SkullSample};
+use crate::injury::kinematics::{hic, STANDARD_GRAVITY};
+use crate::injury::sensors::{default_sensors, Sensor, SensorSet};
 use crate::injury::{
     Criterion, Field, InjurySummary, InjuryTracker, Selection, Thresholds, TrackerOptions,
 };
@@ -277,11 +278,11 @@ impl Case {
         };
         let sensor_specs: Vec<Sensor> = match &config.sensors {
             Some(s) => s.iter().map(|s| Sensor::new(&s.name, s.position)).collect(),
-            None => Sensor::nahum_defaults(),
+            None => default_sensors(),
         };
-        let sensors = SensorSet::locate(&model, &selection, &sensor_specs)?;
+        let sensors = SensorSet::locate(sensor_specs, model.mesh(), &selection)?;
         let tracker = InjuryTracker::new(&model, selection, options)?;
-        let kinematics = SkullKinematics::new(&model, &mesh.structure, &table)?;
+        let kinematics = SkullKinematics::skull(&model, &mesh.structure, &table)?;
         Ok(Self {
             config: config.clone(),
             table,
@@ -581,7 +582,7 @@ fn run_in_pool(
             dt * 1e6,
             added_mass_percent,
             case.tracker.selection().len(),
-            case.sensors.len()
+            case.sensors.sensors().len()
         );
     }
     let sample_steps = ((opts.sample_interval / dt).round() as u64).max(1);
@@ -592,7 +593,7 @@ fn run_in_pool(
         .vtu_interval
         .map(|v| (((v / dt).round() as u64).max(1)).div_ceil(out_steps) * out_steps);
     let total_steps = (config.end_time / dt).ceil() as u64;
-    let names: Vec<String> = case.sensors.names().map(|s| s.to_string()).collect();
+    let names: Vec<String> = case.sensors.names().iter().map(|s| s.to_string()).collect();
     let mut h = open_histories(dir, &names)?;
     let mut series = vtu_steps.map(|_| super::series::VtuSeries::new(dir, &config.name));
     let mut scratch = case.model.scratch();
@@ -630,10 +631,11 @@ fn run_in_pool(
     let write_rows = |case: &mut Case,
                       scratch: &mut crate::solver::Scratch,
                       h: &mut Histories,
-                      force: [f64; 3]|
-     -> Result<(f64, f64), ScenarioError> {
+                      force: [f64; 3],
+                      k: &SkullSample|
+     -> Result<f64, ScenarioError> {
         let t = case.state.time();
-        let p = case.sensors.pressures(&case.model, &case.state, scratch)?;
+        let p = case.sensors.pressures(&case.tracker)?;
         h.sensors.push(t, &p)?;
         let s = case.tracker.summary();
         let cur = |f: Field| case.tracker.element_field(f, f64::NAN);
@@ -664,14 +666,14 @@ fn run_in_pool(
                 vmax,
             ],
         )?;
-        let k = case.kinematics.sample(&case.model, &case.state, scratch)?;
         let mom = case
             .state
             .velocity
             .iter()
             .zip(case.model.mass())
             .fold([0.0; 3], |a, (v, m)| add(a, v.map(|c| c * m)));
-        let a_g = norm(k.acceleration) / crate::injury::kinematics::G;
+        let acc = k.acceleration.unwrap_or([0.0; 3]);
+        let a_g = k.acceleration_g().unwrap_or(0.0);
         h.kinematics.push(
             t,
             &[
@@ -681,9 +683,9 @@ fn run_in_pool(
                 k.velocity[0],
                 k.velocity[1],
                 k.velocity[2],
-                k.acceleration[0],
-                k.acceleration[1],
-                k.acceleration[2],
+                acc[0],
+                acc[1],
+                acc[2],
                 a_g,
                 mom[0],
                 mom[1],
@@ -718,9 +720,12 @@ fn run_in_pool(
                 added_mass_percent,
             ],
         )?;
-        Ok((err, norm(k.acceleration)))
+        Ok(err)
     };
-    write_rows(&mut case, &mut scratch, &mut h, [0.0; 3])?;
+    let k0 = case.kinematics.sample(&case.state, &case.model)?;
+    write_rows(&mut case, &mut scratch, &mut h, [0.0; 3], &k0)?;
+    let mut acc_hist: Vec<(f64, f64)> = Vec::new();
+    let mut last_kin = k0;
     let write_frame = |case: &Case, series: &mut super::series::VtuSeries| {
         use super::series::CellField;
         let f = |fld: Field| case.tracker.element_field(fld, 0.0);
@@ -791,12 +796,24 @@ fn run_in_pool(
             stopped = Some(format!("injury sampling at {}: {e}", fmt_ms(t)));
             break;
         }
-        if step % out_steps == 0 || step == total_steps {
-            let (err, acc) = write_rows(&mut case, &mut scratch, &mut h, force)?;
-            max_err = max_err.max(err);
-            if acc > peak_acc.0 {
-                peak_acc = (acc, t);
+        match case.kinematics.sample(&case.state, &case.model) {
+            Ok(k) => {
+                if let Some(a) = k.acceleration_g() {
+                    acc_hist.push((k.acceleration_time, a));
+                    if a * STANDARD_GRAVITY > peak_acc.0 {
+                        peak_acc = (a * STANDARD_GRAVITY, k.acceleration_time);
+                    }
+                }
+                last_kin = k;
             }
+            Err(e) => {
+                stopped = Some(format!("kinematics at {}: {e}", fmt_ms(t)));
+                break;
+            }
+        }
+        if step % out_steps == 0 || step == total_steps {
+            let err = write_rows(&mut case, &mut scratch, &mut h, force, &last_kin)?;
+            max_err = max_err.max(err);
             if let (Some(s), Some(vs)) = (&mut series, vtu_steps) {
                 if step % vs == 0 || step == total_steps {
                     files.push(write_frame(&case, s)?);
@@ -832,9 +849,10 @@ fn run_in_pool(
     let times = h.sensors.times();
     let sensors = case
         .sensors
-        .names()
-        .zip(case.sensors.positions())
-        .map(|(name, pos)| {
+        .sensors()
+        .iter()
+        .map(|l| {
+            let (name, pos) = (l.sensor.name.as_str(), l.sensor.position);
             let v = h
                 .sensors
                 .column(&format!("pressure {name}"))
@@ -856,14 +874,11 @@ fn run_in_pool(
             }
         })
         .collect();
-    let acc_g: Vec<f64> = h
-        .kinematics
-        .column("skull cg acceleration")
-        .unwrap_or_default();
-    let kt = h.kinematics.times();
+    // HIC from the acceleration at every injury sample (finer than the CSV rows).
+    let (kt, acc_g): (Vec<f64>, Vec<f64>) = acc_hist.iter().copied().unzip();
     let hic = (
-        crate::injury::kinematics::hic(&kt, &acc_g, 15e-3).map_or(0.0, |r| r.value),
-        crate::injury::kinematics::hic(&kt, &acc_g, 36e-3).map_or(0.0, |r| r.value),
+        hic(&kt, &acc_g, 15e-3).map_or(0.0, |r| r.value),
+        hic(&kt, &acc_g, 36e-3).map_or(0.0, |r| r.value),
     );
     for p in [&h.sensors, &h.injury, &h.kinematics, &h.loads, &h.energy] {
         if let Some(p) = p.path() {
