@@ -8,7 +8,7 @@
 //!   coup and contrecoup pressure; its state is serde.
 //! - `sensors`: named pressure sensors located in the brain elements, with the Nahum
 //!   transducer sites of the default head.
-//! - `kinematics`: skull centre-of-mass position, velocity and acceleration; HIC15/HIC36.
+//! - [`kinematics`]: skull centre-of-mass position, velocity and acceleration; HIC15/HIC36.
 //!
 //! Units are SI (m, kg, s, Pa); element indices are the solver's global solid indices
 //! (hexahedra 0…nh−1, then tetrahedra nh…nh+nt−1), which for a mesh converted by
@@ -33,9 +33,11 @@
 //! # Ok(()) }
 //! ```
 
+pub mod kinematics;
 pub mod metrics;
 pub mod tracker;
 
+pub use kinematics::{hic, hic15, hic36, Hic, SkullKinematics, SkullSample};
 pub use metrics::{ElementMetrics, StrainMeasure};
 pub use tracker::{
     Criterion, ElementRecord, Field, InjuredVolume, InjuryState, InjurySummary, InjuryTracker,
