@@ -20,6 +20,7 @@ pub enum CaseArg {
         /// Patch radius for --force-csv, with unit.
         #[arg(long, default_value = "15mm")]
         patch_radius: String,
+        /// Options shared by every case.
         #[command(flatten)]
         common: CommonArgs,
     },
@@ -41,6 +42,7 @@ pub enum CaseArg {
         /// Reflection factor on the loaded facets.
         #[arg(long, default_value_t = 1.0)]
         reflection: f64,
+        /// Options shared by every case.
         #[command(flatten)]
         common: CommonArgs,
     },
@@ -50,6 +52,7 @@ pub enum CaseArg {
         /// The configuration file.
         #[arg(long)]
         config: PathBuf,
+        /// Options shared by every case.
         #[command(flatten)]
         common: CommonArgs,
     },

@@ -289,8 +289,9 @@ pub fn injury_maps(
         .iter()
         .map(|&c| rasterise_cut(mesh, c, pixel))
         .collect();
-    let zoom = 2usize;
-    let (gap, caption) = (8usize, 26usize);
+    let widest = rasters.iter().map(|r| r.0.max(r.1)).max().unwrap_or(1).max(1);
+    let zoom = 340usize.div_ceil(widest).max(1);
+    let (gap, caption) = (10usize, 42usize);
     let pw = rasters.iter().map(|r| r.0).max().unwrap_or(0) * zoom;
     let ph = rasters.iter().map(|r| r.1).max().unwrap_or(0) * zoom;
     if pw == 0 || ph == 0 {
@@ -332,7 +333,7 @@ pub fn injury_maps(
             BitMapBackend::with_buffer(&mut rgb, (width as u32, height as u32)).into_drawing_area();
         let style = ("sans-serif", 16).into_font().color(&BLACK);
         root.draw(&Text::new(
-            "grey: brain, red: past the threshold at any time (cumulative); pale: other structures",
+            "grey: brain; red: past the threshold at any time; pale: other structures",
             (gap as i32, 4),
             style.clone(),
         ))
@@ -340,12 +341,14 @@ pub fn injury_maps(
         for (ci, (name, _)) in criteria.iter().enumerate() {
             for (ri, cut) in cuts.iter().enumerate() {
                 let (ox, oy) = (gap + ci * (pw + gap), gap + 24 + ri * (ph + caption + gap));
-                root.draw(&Text::new(
-                    format!("{name} — {}", cut.name()),
-                    (ox as i32, oy as i32 + 4),
-                    style.clone(),
-                ))
-                .map_err(|e| plot_err(path, e))?;
+                for (k, line) in [name.to_string(), cut.name()].iter().enumerate() {
+                    root.draw(&Text::new(
+                        line.clone(),
+                        (ox as i32, oy as i32 + 2 + 19 * k as i32),
+                        style.clone(),
+                    ))
+                    .map_err(|e| plot_err(path, e))?;
+                }
             }
         }
         root.present().map_err(|e| plot_err(path, e))?;

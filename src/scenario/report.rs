@@ -15,7 +15,7 @@ pub mod nahum_literature {
     /// Peak impact force, N (≈ 7.9 kN, pulse 6–8 ms).
     pub const PEAK_FORCE: f64 = 7.9e3;
     /// Peak head acceleration, m/s² (≈ 200 g).
-    pub const PEAK_ACCELERATION: f64 = 200.0 * crate::injury::kinematics::G;
+    pub const PEAK_ACCELERATION: f64 = 200.0 * crate::injury::kinematics::STANDARD_GRAVITY;
     /// Frontal (coup) pressure peak, Pa (≈ +140 kPa).
     pub const FRONTAL: f64 = 140e3;
     /// Occipital (contrecoup) pressure peak, Pa (≈ −60 kPa).
@@ -371,7 +371,7 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
     let _ = writeln!(
         r,
         "\nkinematics: peak skull acceleration {:.1} g at {:.3} ms; HIC15 {:.1}, HIC36 {:.1}",
-        s.peak_acceleration.0 / crate::injury::kinematics::G,
+        s.peak_acceleration.0 / crate::injury::kinematics::STANDARD_GRAVITY,
         s.peak_acceleration.1 * 1e3,
         s.hic.0,
         s.hic.1
@@ -450,7 +450,7 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
             nahum_literature::PEAK_ACCELERATION,
             s.peak_acceleration.0,
             "g",
-            1.0 / crate::injury::kinematics::G,
+            1.0 / crate::injury::kinematics::STANDARD_GRAVITY,
         );
         if let Some(c) = coup {
             row(

@@ -23,8 +23,8 @@ use super::history::{Column, History};
 use super::ScenarioError;
 use crate::anatomy::{default_head, StructureTable};
 use crate::image::{read_labels, LabelVolume};
-use crate::injury::kinematics::{SkullKinematics, SkullSample};
 use crate::injury::kinematics::{hic, STANDARD_GRAVITY};
+use crate::injury::kinematics::{SkullKinematics, SkullSample};
 use crate::injury::sensors::{default_sensors, Sensor, SensorSet};
 use crate::injury::{
     Criterion, Field, InjurySummary, InjuryTracker, Selection, Thresholds, TrackerOptions,
@@ -133,6 +133,17 @@ impl Case {
                 });
             }
         }
+        // Recorded force histories are read (and checked) before anything is meshed.
+        let mut recorded = Vec::new();
+        for load in &config.loads {
+            if let LoadSpec::Force {
+                csv: Some(path), ..
+            } = load
+            {
+                recorded.push(ForceHistory::from_csv(path)?);
+            }
+        }
+        let mut recorded = recorded.into_iter();
         let (labels, compartments) = load_head(&config.head)?;
         let (mesh, report) = build_mesh(&labels, compartments.as_ref(), &table, &config.mesh)?;
         let mut mesh_report = vec![format!(
@@ -221,7 +232,9 @@ impl Case {
                     let d = unit(*direction);
                     let s = site_for(d, *site)?;
                     let history = match (csv, peak, duration) {
-                        (Some(path), _, _) => ForceHistory::from_csv(path)?,
+                        (Some(_), _, _) => recorded.next().ok_or_else(|| {
+                            ScenarioError::Internal("recorded force history missing".into())
+                        })?,
                         (None, Some(p), Some(t)) => {
                             ForceHistory::half_sine(d.map(|c| c * p), 0.0, *t)?
                         }
@@ -629,7 +642,6 @@ fn run_in_pool(
     let mut step: u64 = 0;
     // Row at t0 (rest), then one per output interval.
     let write_rows = |case: &mut Case,
-                      scratch: &mut crate::solver::Scratch,
                       h: &mut Histories,
                       force: [f64; 3],
                       k: &SkullSample|
@@ -722,10 +734,9 @@ fn run_in_pool(
         )?;
         Ok(err)
     };
-    let k0 = case.kinematics.sample(&case.state, &case.model)?;
-    write_rows(&mut case, &mut scratch, &mut h, [0.0; 3], &k0)?;
+    let mut last_kin = case.kinematics.sample(&case.state, &case.model)?;
+    write_rows(&mut case, &mut h, [0.0; 3], &last_kin)?;
     let mut acc_hist: Vec<(f64, f64)> = Vec::new();
-    let mut last_kin = k0;
     let write_frame = |case: &Case, series: &mut super::series::VtuSeries| {
         use super::series::CellField;
         let f = |fld: Field| case.tracker.element_field(fld, 0.0);
@@ -812,7 +823,7 @@ fn run_in_pool(
             }
         }
         if step % out_steps == 0 || step == total_steps {
-            let err = write_rows(&mut case, &mut scratch, &mut h, force, &last_kin)?;
+            let err = write_rows(&mut case, &mut h, force, &last_kin)?;
             max_err = max_err.max(err);
             if let (Some(s), Some(vs)) = (&mut series, vtu_steps) {
                 if step % vs == 0 || step == total_steps {
