@@ -6,7 +6,7 @@
 //! - [`tracker`]: [`InjuryTracker`] over a selection of elements (the brain by default):
 //!   running maxima, cumulative injured volume per criterion, CSDM, 95th-percentile MPS,
 //!   coup and contrecoup pressure; its state is serde.
-//! - `sensors`: named pressure sensors located in the brain elements, with the Nahum
+//! - [`sensors`]: named pressure sensors located in the brain elements, with the Nahum
 //!   transducer sites of the default head.
 //! - [`kinematics`]: skull centre-of-mass position, velocity and acceleration; HIC15/HIC36.
 //!
@@ -35,10 +35,12 @@
 
 pub mod kinematics;
 pub mod metrics;
+pub mod sensors;
 pub mod tracker;
 
 pub use kinematics::{hic, hic15, hic36, Hic, SkullKinematics, SkullSample};
 pub use metrics::{ElementMetrics, StrainMeasure};
+pub use sensors::{default_sensors, LocatedSensor, Sensor, SensorSet};
 pub use tracker::{
     Criterion, ElementRecord, Field, InjuredVolume, InjuryState, InjurySummary, InjuryTracker,
     PeakEvent, PressureCriterion, Selection, Thresholds, TrackerOptions,

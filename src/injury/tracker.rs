@@ -8,7 +8,11 @@
 //! the leapfrog update, u^n = u^{n+1} − Δt v^{n+1/2}, and the velocity v^{n+1/2} (half a step
 //! ahead, for the strain rate only). Before the first step (step 0) it uses u^0, v^0 and the
 //! time t0. The maxima are running maxima over the samples taken: sampling every k steps
-//! trades cost for resolution (a brain element's wave period is many steps).
+//! trades cost for resolution (a brain element's wave period is many steps). Cost measured
+//! on the 6 mm default head (tests/injury_default_head.rs, 2-core machine): one sample of
+//! the 6 600 brain elements (with the sensors and the skull centre of mass) takes about
+//! 1.5 ms against 10 ms per solver step, i.e. 13 % of the run when sampling every step and
+//! 1.5 % every 10 steps; sample every 2 steps or more to stay under 10 %.
 //! [`InjuryTracker::record`] feeds hand-made metrics instead (tests, replay).
 //!
 //! **Criteria** ([`Thresholds`], defaults from the paper's Table: pressure 173 kPa, Zhang
@@ -46,6 +50,10 @@ use crate::solver::{Model, Scratch, SolverState};
 
 /// Elements per parallel work item.
 const CHUNK: usize = 512;
+
+/// Per-chunk pressure extremes: (max, slot), (min, slot).
+type Extremes = ((f64, usize), (f64, usize));
+const NO_EXTREMES: Extremes = ((f64::NEG_INFINITY, usize::MAX), (f64::INFINITY, usize::MAX));
 
 /// One injury criterion.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
@@ -381,6 +389,7 @@ pub struct InjuryTracker {
     volume: Vec<f64>,
     total_volume: f64,
     buffer: Vec<ElementMetrics>,
+    extremes: Vec<Extremes>,
     state: InjuryState,
 }
 
@@ -449,6 +458,7 @@ impl InjuryTracker {
             volume,
             total_volume,
             buffer: vec![ElementMetrics::default(); n],
+            extremes: vec![NO_EXTREMES; n.div_ceil(CHUNK)],
             state: InjuryState {
                 elements: vec![ElementRecord::default(); n],
                 ..InjuryState::default()
@@ -484,6 +494,7 @@ impl InjuryTracker {
             total_volume: volumes.iter().sum(),
             volume: volumes,
             buffer: vec![ElementMetrics::default(); n],
+            extremes: vec![NO_EXTREMES; n.div_ceil(CHUNK)],
             state: InjuryState {
                 elements: vec![ElementRecord::default(); n],
                 ..InjuryState::default()
@@ -640,13 +651,15 @@ impl InjuryTracker {
         let magnitude = self.options.pressure_criterion == PressureCriterion::Magnitude;
         let elements = &self.selection.elements;
         // Per chunk: (max pressure, its slot), (min pressure, its slot); first on ties.
-        let extremes: Vec<((f64, usize), (f64, usize))> = self
-            .state
+        let mut extremes = std::mem::take(&mut self.extremes);
+        extremes.resize(metrics.len().div_ceil(CHUNK), NO_EXTREMES);
+        self.state
             .elements
             .par_chunks_mut(CHUNK)
             .zip(metrics.par_chunks(CHUNK))
+            .zip(extremes.par_iter_mut())
             .enumerate()
-            .map(|(c, (recs, ms))| {
+            .for_each(|(c, ((recs, ms), out))| {
                 let mut hi = (f64::NEG_INFINITY, usize::MAX);
                 let mut lo = (f64::INFINITY, usize::MAX);
                 for (k, (r, m)) in recs.iter_mut().zip(ms).enumerate() {
@@ -687,12 +700,11 @@ impl InjuryTracker {
                         lo = (m.pressure, i);
                     }
                 }
-                (hi, lo)
-            })
-            .collect();
+                *out = (hi, lo);
+            });
         let mut hi = (f64::NEG_INFINITY, usize::MAX);
         let mut lo = (f64::INFINITY, usize::MAX);
-        for (h, l) in extremes {
+        for &(h, l) in &extremes {
             if h.0 > hi.0 {
                 hi = h;
             }
@@ -700,6 +712,7 @@ impl InjuryTracker {
                 lo = l;
             }
         }
+        self.extremes = extremes;
         if hi.1 != usize::MAX && self.state.coup.is_none_or(|c| hi.0 > c.value) {
             self.state.coup = Some(PeakEvent {
                 value: hi.0,
