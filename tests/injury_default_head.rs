@@ -170,7 +170,7 @@ fn tracking_the_default_head_at_6_mm() {
         let t1 = Instant::now();
         tracker.update(&model, &state, &scratch).unwrap();
         let _ = sensors.pressures(&tracker).unwrap();
-        let s = skull.sample(&state, &model).unwrap();
+        let s = skull.sample(&model, &state).unwrap();
         t_solve += (t1 - t0).as_secs_f64();
         t_track += t1.elapsed().as_secs_f64();
         if let Some(a) = s.acceleration {

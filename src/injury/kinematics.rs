@@ -19,7 +19,9 @@
 //! HIC_w = max over sample pairs t_i < t_j with t_j − t_i ≤ w of
 //! (t_j − t_i) [(1/(t_j − t_i)) ∫_{t_i}^{t_j} a dt]^2.5, the integral the cumulative
 //! trapezoid rule on the samples (exact for the piecewise-linear history), w = 15 ms (HIC15)
-//! or 36 ms (HIC36). Windows with a negative mean are skipped. O(n · samples per window).
+//! or 36 ms (HIC36). Windows with a negative mean are skipped. The cost is O(n m), m the
+//! samples per window: pass the history at an output interval (10 kHz, the usual rate of
+//! filtered head-acceleration data, gives m = 150 for HIC15), not at every solver step.
 
 use serde::{Deserialize, Serialize};
 
@@ -161,8 +163,8 @@ impl SkullKinematics {
     /// (a repeated time is refused: it has no acceleration).
     pub fn sample(
         &mut self,
-        state: &SolverState,
         model: &Model,
+        state: &SolverState,
     ) -> Result<SkullSample, InjuryError> {
         let nn = model.mass().len();
         if state.displacement.len() != nn || state.velocity.len() != nn {
@@ -444,7 +446,7 @@ mod tests {
         assert!((k.mass() - m_total).abs() < 1e-15 * m_total);
         let mut state = model.initial_state();
         let mut scratch = model.scratch();
-        let first = k.sample(&state, &model).unwrap();
+        let first = k.sample(&model, &state).unwrap();
         assert!(first.acceleration.is_none());
         assert!((first.position[0] - 0.005).abs() < 1e-15);
         let force = 2.0; // N on node 0, +y
@@ -455,7 +457,7 @@ mod tests {
                     f[0] = [0.0, force, 0.0]
                 })
                 .unwrap();
-            samples.push(k.sample(&state, &model).unwrap());
+            samples.push(k.sample(&model, &state).unwrap());
         }
         let dt = model.dt();
         // Every interval has the full force: also the first one, from t0 (v^0 = 0) to
@@ -480,7 +482,7 @@ mod tests {
         );
         assert!(last.acceleration_g().unwrap() > 0.0);
         // The same state again has no new time: refused.
-        assert!(k.sample(&state, &model).is_err());
+        assert!(k.sample(&model, &state).is_err());
         assert!(SkullKinematics::new(&model, vec![]).is_err());
         assert!(SkullKinematics::new(&model, vec![10_000]).is_err());
     }

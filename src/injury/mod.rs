@@ -14,22 +14,34 @@
 //! (hexahedra 0…nh−1, then tetrahedra nh…nh+nt−1), which for a mesh converted by
 //! [`crate::solver::from_mesh()`] are the mesher's element indices.
 //!
-//! Typical use, after every few solver steps:
+//! Typical use on a head converted by [`crate::solver::from_mesh()`] (`structure` is the
+//! mesher's [`crate::mesh::Mesh::structure`]), sampling every 10 solver steps:
 //!
 //! ```no_run
-//! # use headmodel::injury::{InjuryTracker, Selection, TrackerOptions};
+//! # use headmodel::injury::*;
 //! # fn demo(model: &headmodel::solver::Model, structure: &[u8],
 //! #         state: &mut headmodel::solver::SolverState, scratch: &mut headmodel::solver::Scratch)
 //! #         -> Result<(), Box<dyn std::error::Error>> {
 //! let table = headmodel::anatomy::StructureTable::default_table();
 //! let selection = Selection::brain(structure, &table)?;
+//! let sensors = SensorSet::locate(default_sensors(), model.mesh(), &selection)?;
 //! let mut tracker = InjuryTracker::new(model, selection, TrackerOptions::default())?;
+//! let mut skull = SkullKinematics::skull(model, structure, &table)?;
+//! let (mut t, mut a_g) = (Vec::new(), Vec::new());
 //! for _ in 0..100 {
-//!     model.run(state, scratch, 10, |_t, _f| {})?;
+//!     model.run(state, scratch, 10, |_t, _f| { /* loads */ })?;
 //!     tracker.update(model, state, scratch)?;
+//!     let p = sensors.pressures(&tracker)?; // Pa, in the order of `sensors.names()`
+//!     let s = skull.sample(model, state)?;
+//!     if let Some(a) = s.acceleration_g() {
+//!         t.push(s.acceleration_time);
+//!         a_g.push(a);
+//!     }
 //! }
 //! let summary = tracker.summary();
 //! println!("{:.2} % of the brain above 173 kPa", summary.pressure.percent);
+//! let hic = hic15(&t, &a_g)?;
+//! let map = tracker.element_field(Field::Injured(Criterion::Strain), 0.0); // for the VTU
 //! # Ok(()) }
 //! ```
 

@@ -32,9 +32,12 @@
 //! - frontal [`FRONTAL_MM`] = (8, 23, 53): along (0, cos 45°, sin 45°), against the impact
 //!   direction (0, −cos 45°, −sin 45°), i.e. under the frontal bone at the impact site
 //!   (white matter; last brain voxel at 69.5 mm, skull at 74 mm on the ray);
-//! - parietal [`PARIETAL_MM`] = (42, −21, 52): superior-lateral, along (sin 45°, 0, cos 45°)
-//!   in the coronal plane y = −21 mm, about 2 cm behind the coronal plane of the anterior
-//!   commissure (y = 0), so behind the coronal suture and above the squamosal suture;
+//! - parietal [`PARIETAL_MM`] = (42, −21, 52): superior-lateral (right), along
+//!   (sin 45°, 0, cos 45°) from c in its coronal plane y = −21 mm. The sutures are not
+//!   segmented in the default head; the coronal suture runs from bregma (near the vertex,
+//!   about y = −10…0 mm in an MNI-like frame, close to the Cz electrode site) down and
+//!   forwards to the pterion, so this plane lies about 1–2 cm behind it, and z = 52 mm is
+//!   well above the squamosal suture;
 //! - occipital [`OCCIPITAL_MM`] = (8, −90, 9): straight posterior (0, −1, 0), in the
 //!   occipital lobe above the tentorium (grey matter);
 //! - posterior fossa [`POSTERIOR_FOSSA_MM`] = (8, −70, −41): along the impact direction
