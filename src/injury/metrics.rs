@@ -180,17 +180,60 @@ pub fn element_metrics<const N: usize>(
     b0: &[[f64; 3]; N],
     measure: StrainMeasure,
 ) -> ElementMetrics {
-    let f = deformation_gradient(u, b0);
-    let jacobian = f.determinant();
+    // F and Ḟ in one pass on plain arrays (the same sums as [`deformation_gradient`] and
+    // [`deformation_rate`]).
+    let mut f = [[0.0; 3]; 3];
+    let mut fd = [[0.0; 3]; 3];
+    for i in 0..N {
+        let (ui, vi, bi) = (u[i], v[i], b0[i]);
+        for r in 0..3 {
+            for c in 0..3 {
+                f[r][c] += ui[r] * bi[c];
+                fd[r][c] += vi[r] * bi[c];
+            }
+        }
+    }
+    for (k, row) in f.iter_mut().enumerate() {
+        row[k] += 1.0;
+    }
+    // Cofactors: F⁻¹ = adj(F)/det F, adj(F)_{ij} = cof(F)_{ji}.
+    let cof =
+        |r0: usize, r1: usize, c0: usize, c1: usize| f[r0][c0] * f[r1][c1] - f[r0][c1] * f[r1][c0];
+    let adj = [
+        [cof(1, 2, 1, 2), -cof(0, 2, 1, 2), cof(0, 1, 1, 2)],
+        [-cof(1, 2, 0, 2), cof(0, 2, 0, 2), -cof(0, 1, 0, 2)],
+        [cof(1, 2, 0, 1), -cof(0, 2, 0, 1), cof(0, 1, 0, 1)],
+    ];
+    let jacobian = f[0][0] * adj[0][0] + f[0][1] * adj[1][0] + f[0][2] * adj[2][0];
     let strain_rate = if jacobian > 0.0 {
-        max_principal_strain_rate(&f, &deformation_rate(v, b0)).unwrap_or(f64::NAN)
+        // L = Ḟ F⁻¹, D = sym L.
+        let inv_j = 1.0 / jacobian;
+        let l = |r: usize, c: usize| {
+            (fd[r][0] * adj[0][c] + fd[r][1] * adj[1][c] + fd[r][2] * adj[2][c]) * inv_j
+        };
+        let d = [
+            l(0, 0),
+            l(1, 1),
+            l(2, 2),
+            0.5 * (l(1, 2) + l(2, 1)),
+            0.5 * (l(0, 2) + l(2, 0)),
+            0.5 * (l(0, 1) + l(1, 0)),
+        ];
+        max_eigenvalue(&d)
     } else {
         f64::NAN
+    };
+    // C = FᵀF: C_ab = Σ_k F_ka F_kb.
+    let c = |a: usize, b: usize| f[0][a] * f[0][b] + f[1][a] * f[1][b] + f[2][a] * f[2][b];
+    let c_max = max_eigenvalue(&[c(0, 0), c(1, 1), c(2, 2), c(1, 2), c(0, 2), c(0, 1)]);
+    let strain = match measure {
+        StrainMeasure::GreenLagrange => 0.5 * (c_max - 1.0),
+        StrainMeasure::Logarithmic => 0.5 * c_max.ln(),
     };
     ElementMetrics {
         pressure: pressure(sigma),
         von_mises: von_mises(sigma),
-        strain: max_principal_strain(&f, measure),
+        strain,
         strain_rate,
         jacobian,
     }
@@ -366,6 +409,33 @@ mod tests {
             let f = deformation_gradient(&xt.map(disp), &b0);
             let fd = deformation_rate(&xt.map(vel), &b0);
             assert!((f - a).norm() < 1e-12 && (fd - w).norm() < 1e-9);
+        }
+        // The fused kernel equals the separate matrix functions on a general state.
+        let ug: [[f64; 3]; 8] = std::array::from_fn(|i| {
+            [
+                1e-4 * (i as f64).sin(),
+                2e-4 * (i as f64 * 1.7).cos(),
+                1e-4 * i as f64,
+            ]
+        });
+        let vg: [[f64; 3]; 8] = std::array::from_fn(|i| {
+            [
+                (i as f64 * 0.3).cos(),
+                0.5 * (i as f64).sin(),
+                -0.2 * i as f64,
+            ]
+        });
+        for measure in [StrainMeasure::GreenLagrange, StrainMeasure::Logarithmic] {
+            let m = element_metrics(&sigma, &ug, &vg, &b0, measure);
+            let f = deformation_gradient(&ug, &b0);
+            let fd = deformation_rate(&vg, &b0);
+            close(m.jacobian, f.determinant(), 1e-13);
+            close(m.strain, max_principal_strain(&f, measure), 1e-10);
+            close(
+                m.strain_rate,
+                max_principal_strain_rate(&f, &fd).unwrap(),
+                1e-10,
+            );
         }
         // Inverted (reflected) reference geometry is refused.
         let mut bad = xh;
