@@ -734,7 +734,7 @@ fn run_in_pool(
         )?;
         Ok(err)
     };
-    let mut last_kin = case.kinematics.sample(&case.state, &case.model)?;
+    let mut last_kin = case.kinematics.sample(&case.model, &case.state)?;
     write_rows(&mut case, &mut h, [0.0; 3], &last_kin)?;
     let mut acc_hist: Vec<(f64, f64)> = Vec::new();
     let write_frame = |case: &Case, series: &mut super::series::VtuSeries| {
@@ -807,7 +807,7 @@ fn run_in_pool(
             stopped = Some(format!("injury sampling at {}: {e}", fmt_ms(t)));
             break;
         }
-        match case.kinematics.sample(&case.state, &case.model) {
+        match case.kinematics.sample(&case.model, &case.state) {
             Ok(k) => {
                 if let Some(a) = k.acceleration_g() {
                     acc_hist.push((k.acceleration_time, a));
