@@ -156,3 +156,34 @@ fn paint_stl_places_a_cad_part_by_the_overwrite_rule() {
     assert_eq!(bad.status.code(), Some(1));
     assert!(String::from_utf8_lossy(&bad.stderr).contains("--overwrite \"sometimes\""));
 }
+
+#[test]
+fn simulate_refuses_bad_flags_and_prints_a_config() {
+    let out = headmodel()
+        .args(["simulate", "nahum", "--end-time", "-1ms"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("--end-time"), "{err}");
+    let out = headmodel()
+        .args(["simulate", "blast", "--element-size", "8mm", "--print-config"])
+        .output()
+        .unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let text = String::from_utf8(out.stdout).unwrap();
+    let cfg = headmodel::scenario::ScenarioConfig::from_json(&text, "stdout").unwrap();
+    assert_eq!(cfg.mesh.element_size, 8e-3);
+    assert_eq!(cfg.name, "blast");
+    let dir = tempfile::tempdir().unwrap();
+    let bad = dir.path().join("case.json");
+    std::fs::write(&bad, text.replace("\"end_time\"", "\"end_tim\"")).unwrap();
+    let out = headmodel()
+        .args(["simulate", "custom", "--config"])
+        .arg(&bad)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("case.json") && err.contains("end_tim"), "{err}");
+}
