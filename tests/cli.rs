@@ -160,7 +160,7 @@ fn paint_stl_places_a_cad_part_by_the_overwrite_rule() {
 #[test]
 fn simulate_refuses_bad_flags_and_prints_a_config() {
     let out = headmodel()
-        .args(["simulate", "nahum", "--end-time", "-1ms"])
+        .args(["simulate", "nahum", "--end-time=-1ms"])
         .output()
         .unwrap();
     assert!(!out.status.success());
