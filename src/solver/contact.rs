@@ -350,8 +350,9 @@ impl Impactor {
 
     /// An impactor moving at `speed` (m/s) along the unit direction of `dir`, its face just
     /// touching the surface: flat (normal `dir`) with the plane through the candidate node
-    /// farthest along −dir, or a sphere of `radius` whose centre lies on the line through
-    /// `site` along `dir`, moved back until no node is inside. `radius: None` gives the
+    /// farthest along −dir, or a sphere of `radius` through `site` (centre site − R d),
+    /// moved back along d until no node is inside (it touches `site` when `site` is a
+    /// surface node nothing else shadows, e.g. from [`impact_site`]). `radius: None` gives the
     /// flat face. Errors as [`Self::new`], and for a zero `dir` or a negative `speed`.
     #[allow(clippy::too_many_arguments)]
     pub fn touching(
@@ -647,4 +648,303 @@ pub fn impact_site(
         point: nodes[node as usize],
         centre,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::solver::block;
+    use crate::solver::explicit::Mesh;
+    use crate::solver::loads::exterior_facets;
+
+    /// One 0.02 × 0.03 × 0.01 m hexahedron: nodes and exterior facets.
+    fn brick() -> (Vec<[f64; 3]>, Vec<Facet>) {
+        let n = [1, 1, 1];
+        let mesh = Mesh {
+            nodes: block::nodes(n, [0.02, 0.03, 0.01]),
+            hex: block::hexahedra(n),
+            hex_material: vec![0],
+            ..Mesh::default()
+        };
+        let f = exterior_facets(&mesh);
+        (mesh.nodes, f)
+    }
+
+    #[test]
+    fn pad_law_values() {
+        let lin = PadLaw::linear(2e5, 0.01);
+        assert_eq!(lin.pressure(0.002, 0.0), 2e5 * 0.2);
+        assert_eq!(lin.pressure(-0.001, 5.0), 0.0);
+        assert_eq!(lin.pressure(0.0, 5.0), 0.0);
+        assert!((lin.stored_energy(0.002) - 0.5 * 2e7 * 0.002 * 0.002).abs() < 1e-12);
+        assert_eq!(lin.stiffness(0.004, 0.0), 2e7);
+        let hc = PadLaw {
+            modulus: 1e5,
+            thickness: 0.02,
+            exponent: 1.5,
+            damping: 0.4,
+        };
+        let g = 0.005;
+        let pe = 1e5 * 0.25f64.powf(1.5);
+        assert!((hc.pressure(g, 2.0) - pe * 1.8).abs() < 1e-9 * pe);
+        // Opening fast enough: 1 + c ġ < 0 gives no (adhesive) pressure.
+        assert_eq!(hc.pressure(g, -3.0), 0.0);
+        assert!((hc.pressure(g, -1.0) - pe * 0.6).abs() < 1e-9 * pe);
+        // Stored energy is the integral of the elastic pressure (Simpson, fine).
+        let n = 2000;
+        let mut int = 0.0;
+        for i in 0..n {
+            let (a, b) = (g * i as f64 / n as f64, g * (i + 1) as f64 / n as f64);
+            int += (b - a) / 6.0
+                * (hc.elastic_pressure(a)
+                    + 4.0 * hc.elastic_pressure(0.5 * (a + b))
+                    + hc.elastic_pressure(b));
+        }
+        assert!((hc.stored_energy(g) - int).abs() < 1e-9 * int);
+        // Stiffness is the derivative of the pressure.
+        let d = 1e-7;
+        let num = (hc.pressure(g + d, 1.0) - hc.pressure(g - d, 1.0)) / (2.0 * d);
+        assert!((hc.stiffness(g, 1.0) / num - 1.0).abs() < 1e-6);
+        PadLaw::nahum().validate().unwrap();
+        for bad_law in [
+            PadLaw::linear(0.0, 0.01),
+            PadLaw::linear(1e5, -1.0),
+            PadLaw {
+                exponent: 0.5,
+                ..PadLaw::linear(1e5, 0.01)
+            },
+            PadLaw {
+                damping: f64::NAN,
+                ..PadLaw::linear(1e5, 0.01)
+            },
+        ] {
+            assert!(bad_law.validate().is_err(), "{bad_law:?}");
+        }
+    }
+
+    #[test]
+    fn projected_areas_and_flat_contact_forces() {
+        let (nodes, facets) = brick();
+        let pad = PadLaw::linear(1e5, 0.01);
+        let imp = Impactor::new(
+            2.0,
+            [0.0, 0.0, 0.0105],
+            [0.0, 0.0, -1.0],
+            ImpactorFace::Flat {
+                normal: [0.0, 0.0, -2.0],
+            },
+            pad,
+            &nodes,
+            &facets,
+        )
+        .unwrap();
+        assert_eq!(imp.nodes(), &[0, 1, 2, 3, 4, 5, 6, 7]);
+        assert_eq!(
+            imp.face(),
+            ImpactorFace::Flat {
+                normal: [0.0, 0.0, -1.0]
+            }
+        );
+        // Area vectors: (±a_yz/4, ±a_xz/4, ±a_xy/4) for a corner node.
+        let s6 = imp.area_vectors()[7]; // node 7 = (0.02, 0.03, 0.01)
+        let want = [0.03 * 0.01 / 4.0, 0.02 * 0.01 / 4.0, 0.02 * 0.03 / 4.0];
+        for c in 0..3 {
+            assert!((s6[c] - want[c]).abs() < 1e-15, "{s6:?}");
+        }
+        // Plane 0.5 mm below the top, top nodes (z = 0.01) penetrate by 0.5 mm; the top
+        // nodes move down at 0.2 m/s (closing rate 0.8 m/s, undamped: no effect).
+        let mut st = imp.initial_state();
+        st.position = [0.0, 0.0, 0.0095];
+        let u = vec![[0.0; 3]; 8];
+        let mut v = vec![[0.0; 3]; 8];
+        for vi in v.iter_mut().skip(4) {
+            *vi = [0.0, 0.0, -0.2];
+        }
+        let mut f = vec![[0.0; 3]; 8];
+        let total = imp.contact_forces(&mut st, &nodes, &u, &v, &mut f);
+        let a = 0.02 * 0.03;
+        let fz = -1e5 * 0.05 * a;
+        assert!((total[2] - fz).abs() < 1e-12 * fz.abs(), "{total:?}");
+        assert_eq!(total[0], 0.0);
+        for (i, fi) in f.iter().enumerate() {
+            if i < 4 {
+                assert_eq!(*fi, [0.0; 3]);
+            } else {
+                assert!((fi[2] - 0.25 * fz).abs() < 1e-12);
+            }
+        }
+        assert_eq!(st.contact_nodes, 4);
+        assert!((st.contact_area - a).abs() < 1e-15);
+        assert!((st.max_penetration - 0.0005).abs() < 1e-15);
+        assert!((st.pad_stored / (a * pad.stored_energy(0.0005)) - 1.0).abs() < 1e-12);
+        assert_eq!(st.force, total);
+        // Stability ratio: E/h A_I Δt² / (4 m).
+        let mass = vec![1e-3; 8];
+        let r = imp.max_stable_stiffness_ratio(&mass, 1e-5, 0.001, 0.0);
+        assert!((r - 1e7 * a / 4.0 * 1e-10 / 4e-3).abs() < 1e-15);
+    }
+
+    #[test]
+    fn sphere_contact_pushes_radially() {
+        let (nodes, facets) = brick();
+        let pad = PadLaw::linear(1e5, 0.01);
+        // Centre 9 mm above top corner node 7 (0.02, 0.03, 0.01), radius 10 mm.
+        let c = [0.02, 0.03, 0.019];
+        let imp = Impactor::new(
+            1.0,
+            c,
+            [0.0; 3],
+            ImpactorFace::Sphere { radius: 0.01 },
+            pad,
+            &nodes,
+            &facets,
+        )
+        .unwrap();
+        let mut st = imp.initial_state();
+        let z = vec![[0.0; 3]; 8];
+        let mut f = vec![[0.0; 3]; 8];
+        let total = imp.contact_forces(&mut st, &nodes, &z, &z, &mut f);
+        assert_eq!(st.contact_nodes, 1);
+        // g = 1 mm, normal −z, projected area a_xy/4.
+        let fz = -1e7 * 0.001 * (0.02 * 0.03 / 4.0);
+        assert!((total[2] - fz).abs() < 1e-12, "{total:?}");
+        assert!(total[0].abs() < 1e-15 && total[1].abs() < 1e-15);
+        assert_eq!(f[7], total);
+        // Off-axis: the force points from the centre to the node.
+        let imp2 = Impactor::new(
+            1.0,
+            [0.015, 0.03, 0.015],
+            [0.0; 3],
+            ImpactorFace::Sphere { radius: 0.01 },
+            pad,
+            &nodes,
+            &facets,
+        )
+        .unwrap();
+        let mut st2 = imp2.initial_state();
+        imp2.contact_forces(&mut st2, &nodes, &z, &z, &mut f);
+        let m = [0.005, 0.0, -0.005].map(|x: f64| x / 0.005f64.hypot(0.005));
+        let f6 = f[7];
+        let l = norm(f6);
+        assert!(l > 0.0);
+        for k in 0..3 {
+            assert!((f6[k] / l - m[k]).abs() < 1e-12, "{f6:?}");
+        }
+    }
+
+    #[test]
+    fn touching_places_the_face_on_the_surface() {
+        let (nodes, facets) = brick();
+        let pad = PadLaw::linear(1e5, 0.01);
+        let d = [0.0, -1.0, -1.0];
+        let flat = Impactor::touching(1.0, 2.0, d, [0.01; 3], None, pad, &nodes, &facets).unwrap();
+        // The first nodes met along d = −(y + z)/√2 are (·, 0.03, 0.01): node 6 (x = 0) first.
+        assert_eq!(flat.position(), [0.0, 0.03, 0.01]);
+        let s = std::f64::consts::FRAC_1_SQRT_2;
+        assert!((flat.velocity()[1] + 2.0 * s).abs() < 1e-15);
+        let mut st = flat.initial_state();
+        let z = vec![[0.0; 3]; 8];
+        let mut f = vec![[0.0; 3]; 8];
+        assert_eq!(
+            flat.contact_forces(&mut st, &nodes, &z, &z, &mut f),
+            [0.0; 3]
+        );
+        let sph = Impactor::touching(
+            1.0,
+            2.0,
+            [0.0, 0.0, -1.0],
+            [0.02, 0.03, 0.01],
+            Some(0.05),
+            pad,
+            &nodes,
+            &facets,
+        )
+        .unwrap();
+        let c = sph.position();
+        assert!((c[0] - 0.02).abs() + (c[1] - 0.03).abs() + (c[2] - 0.06).abs() < 1e-15);
+        // Touches node 7 without penetration.
+        let min = nodes
+            .iter()
+            .map(|x| norm(sub(*x, c)))
+            .fold(f64::INFINITY, f64::min);
+        assert!(min >= 0.05 && min < 0.05 + 1e-9, "{min}");
+        assert!(Impactor::touching(1.0, -1.0, d, [0.0; 3], None, pad, &nodes, &facets).is_err());
+        assert!(
+            Impactor::touching(1.0, 1.0, [0.0; 3], [0.0; 3], None, pad, &nodes, &facets).is_err()
+        );
+    }
+
+    #[test]
+    fn bad_impactors_are_rejected() {
+        let (nodes, facets) = brick();
+        let pad = PadLaw::linear(1e5, 0.01);
+        let flat = ImpactorFace::Flat {
+            normal: [0.0, 0.0, -1.0],
+        };
+        let mk = |m: f64, x: [f64; 3], face: ImpactorFace, f: &[Facet]| {
+            Impactor::new(m, x, [0.0; 3], face, pad, &nodes, f)
+        };
+        assert!(mk(0.0, [0.0; 3], flat, &facets).is_err());
+        assert!(mk(1.0, [f64::NAN, 0.0, 0.0], flat, &facets).is_err());
+        assert!(mk(
+            1.0,
+            [0.0; 3],
+            ImpactorFace::Flat { normal: [0.0; 3] },
+            &facets
+        )
+        .is_err());
+        assert!(mk(
+            1.0,
+            [0.0; 3],
+            ImpactorFace::Sphere { radius: -1.0 },
+            &facets
+        )
+        .is_err());
+        assert!(mk(1.0, [0.0; 3], flat, &[]).is_err());
+        let mut f = facets.clone();
+        f[0].nodes[0] = 99;
+        let e = mk(1.0, [0.0; 3], flat, &f).unwrap_err().to_string();
+        assert!(e.contains("facet 0") && e.contains("99"), "{e}");
+    }
+
+    #[test]
+    fn impact_site_on_a_block() {
+        // 4 × 4 × 2 block of 10 mm cells; uniform masses: the centre is the box centre.
+        let n = [4, 4, 2];
+        let mesh = Mesh {
+            nodes: block::nodes(n, [0.04, 0.04, 0.02]),
+            hex: block::hexahedra(n),
+            hex_material: vec![0; 32],
+            ..Mesh::default()
+        };
+        let facets = exterior_facets(&mesh);
+        let mass = vec![1.0; mesh.nodes.len()];
+        // A blow downwards meets the top face at the centre column first.
+        let s = impact_site(&mesh.nodes, &facets, &mass, [0.0, 0.0, -3.0], 0.001).unwrap();
+        assert_eq!(s.node, block::node_index(n, 2, 2, 2));
+        assert_eq!(s.point, [0.02, 0.02, 0.02]);
+        for c in 0..3 {
+            assert!((s.centre[c] - [0.02, 0.02, 0.01][c]).abs() < 1e-15);
+        }
+        // Diagonal blow from +x+z: within 8 mm of the line, the top edge x = 0.04 wins.
+        let s = impact_site(&mesh.nodes, &facets, &mass, [-1.0, 0.0, -1.0], 0.008).unwrap();
+        assert_eq!(s.point, [0.04, 0.02, 0.02]);
+        // Heavier nodes at x = 0 move the centre.
+        let mut m2 = mass.clone();
+        for (i, x) in mesh.nodes.iter().enumerate() {
+            if x[0] == 0.0 {
+                m2[i] = 3.0;
+            }
+        }
+        let s = impact_site(&mesh.nodes, &facets, &m2, [0.0, 0.0, -1.0], 0.006).unwrap();
+        assert!((s.centre[0] - 0.1 / 7.0).abs() < 1e-12, "{:?}", s.centre);
+        assert_eq!(s.point, [0.01, 0.02, 0.02]);
+        assert!(impact_site(&mesh.nodes, &facets, &mass, [0.0; 3], 0.001).is_err());
+        assert!(impact_site(&mesh.nodes, &facets, &mass, [0.0, 0.0, 1.0], 0.0).is_err());
+        assert!(impact_site(&mesh.nodes, &facets, &mass[1..], [0.0, 0.0, 1.0], 0.01).is_err());
+        // No exterior node within 1 µm of this line (it leaves through x = 0 and x = 0.04
+        // at (0, 0.014, 0.008) and (0.04, 0.026, 0.012), no grid points).
+        let e = impact_site(&mesh.nodes, &facets, &mass, [1.0, 0.3, 0.1], 1e-6).unwrap_err();
+        assert!(e.to_string().contains("no exterior node"), "{e}");
+    }
 }
