@@ -15,7 +15,8 @@
 //!
 //! `cargo run --release --example free_head_impact -- [impactor|patch] [ms=20] [h=6] [dt=0.55] [radius=15]`
 //! (`ms` simulated milliseconds, `h` element size mm, `dt` target step µs, 0 for none,
-//! `radius` patch radius mm).
+//! `radius` patch radius mm; `pad_e=` (kPa) and `pad_c=` (s/m) override the pad's modulus and
+//! damping).
 
 use std::time::Instant;
 
@@ -87,6 +88,7 @@ fn rigid_estimate(
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut use_patch = false;
+    let mut pad = PadLaw::nahum();
     let (mut t_end_ms, mut h_mm, mut dt_us, mut radius_mm) = (20.0, 6.0, 0.55, 15.0);
     for a in std::env::args().skip(1) {
         match a.split_once('=') {
@@ -96,6 +98,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("h", v)) => h_mm = v.parse()?,
             Some(("dt", v)) => dt_us = v.parse()?,
             Some(("radius", v)) => radius_mm = v.parse()?,
+            Some(("pad_e", v)) => pad.modulus = v.parse::<f64>()? * 1e3,
+            Some(("pad_c", v)) => pad.damping = v.parse()?,
             _ => return Err(format!("unknown argument {a:?} (see the example's doc)").into()),
         }
     }
@@ -149,7 +153,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             dir,
             site.point,
             None,
-            PadLaw::nahum(),
+            pad,
             &mesh.nodes,
             &mesh.exterior,
         )?;
@@ -241,6 +245,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let chunk = ((1e-4 / dt).round() as u64).max(1); // output every ~0.1 ms
     let mut impulse = [0.0; 3]; // leapfrog impulse Σ Δt_v F(t_n) on the head
     let (mut peak, mut t_peak, mut first, mut last) = (0.0, 0.0, None::<f64>, 0.0);
+    let mut at_peak = (0u32, 0.0, 0.0); // contact nodes, area m², largest penetration m
     let mut history: Vec<(f64, f64)> = Vec::new(); // (t, |F|)
     let mut next_print = 0.0;
     let mut first_step = state.step == 0;
@@ -280,6 +285,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 if fm > peak {
                     (peak, t_peak) = (fm, t);
+                    if let Some(i) = state.impactor {
+                        at_peak = (i.contact_nodes, i.contact_area, i.max_penetration);
+                    }
                 }
             }
             r.and_then(|_| model.check(&state, &scratch))
@@ -324,6 +332,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             first.unwrap_or(0.0) * 1e3,
             last * 1e3,
             (last - first.unwrap_or(0.0)) * 1e3
+        );
+        println!(
+            "  at the peak: {} nodes in contact, loaded area {:.2} cm² (mean pressure {:.1} kPa), largest pad penetration {:.2} mm",
+            at_peak.0,
+            at_peak.1 * 1e4,
+            peak / at_peak.1.max(1e-12) * 1e-3,
+            at_peak.2 * 1e3
         );
         for frac in [0.05, 0.1, 0.5] {
             let above: Vec<f64> = history

@@ -63,16 +63,13 @@ fn pulse(history: &[(f64, f64)]) -> (f64, f64) {
 }
 
 fn total_momentum(model: &Model, state: &SolverState) -> [f64; 3] {
-    let mut p = [0.0; 3];
-    for (v, m) in state.velocity.iter().zip(model.mass()) {
-        for c in 0..3 {
-            p[c] += m * v[c];
-        }
-    }
     let imp = state.impactor.unwrap();
     let mm = model.config().impactor.as_ref().unwrap().mass();
-    for c in 0..3 {
-        p[c] += mm * imp.velocity[c];
+    let mut p = imp.velocity.map(|c| mm * c);
+    for (v, m) in state.velocity.iter().zip(model.mass()) {
+        for (pc, vc) in p.iter_mut().zip(v) {
+            *pc += m * vc;
+        }
     }
     p
 }

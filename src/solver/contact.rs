@@ -867,7 +867,7 @@ mod tests {
             .iter()
             .map(|x| norm(sub(*x, c)))
             .fold(f64::INFINITY, f64::min);
-        assert!(min >= 0.05 && min < 0.05 + 1e-9, "{min}");
+        assert!((0.05..0.05 + 1e-9).contains(&min), "{min}");
         assert!(Impactor::touching(1.0, -1.0, d, [0.0; 3], None, pad, &nodes, &facets).is_err());
         assert!(
             Impactor::touching(1.0, 1.0, [0.0; 3], [0.0; 3], None, pad, &nodes, &facets).is_err()
