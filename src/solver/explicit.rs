@@ -57,6 +57,20 @@
 //! stored ½ k Σ q² of the hexahedra (part of W_int). W_int includes the work of viscous
 //! (Prony) stresses.
 //!
+//! **Impactor** ([`SolverConfig::impactor`], [`super::contact`]). A rigid impactor with a
+//! pad is stepped inside [`Model::step`]: its contact forces at t_n (from u^n and the last
+//! half-step velocities) join the external forces of the nodes, it is advanced by the same
+//! leapfrog, and its state ([`super::ImpactorState`]: position, velocity, contact force) is
+//! [`SolverState::impactor`], so a serde snapshot of the state carries it. The contact work
+//! is kept out of W_ext: the energy balance reads K + K_imp + W_int + W_pad = W_ext + K0 +
+//! K0_imp, W_pad the work absorbed by the pad ([`Energies::pad_work`]).
+//!
+//! **Bulk viscosity** ([`SolverConfig::bulk_viscosity`], off by default). Elements in
+//! compression get the extra pressure q = ρ L (Q2 L ε̇_v² − Q1 c ε̇_v), ε̇_v = tr L < 0
+//! ([`BulkViscosity`]); it enters the nodal forces as −q ∂V/∂x_I, so its work is part of
+//! W_int and the balance stays exact; its dissipation Σ Δt q (−V ε̇_v) is reported in
+//! [`Energies::bulk_viscous`]. The reported element stresses exclude q.
+//!
 //! **Parallel, deterministic.** Element loops run with rayon over fixed chunks, each element
 //! writing its own block of nodal forces; nodal forces are then gathered in a fixed order
 //! (node → its element corners in mesh order), and energy sums are serial over nodes. The
@@ -160,6 +174,31 @@ pub struct SolverConfig {
     /// A rigid impactor with a pad against the exterior nodes ([`super::contact`]); its
     /// state is [`SolverState::impactor`]. `None` (default): none.
     pub impactor: Option<Impactor>,
+    /// Bulk viscosity (module doc); `None` (default): none.
+    pub bulk_viscosity: Option<BulkViscosity>,
+}
+
+/// Linear + quadratic bulk viscosity (von Neumann–Richtmyer / LS-DYNA form): in an element
+/// whose volume shrinks (ε̇_v = tr D < 0) the pressure is raised by
+/// q = ρ L (Q2 L ε̇_v² − Q1 c ε̇_v) (Pa), ρ the material density, c its dilatational wave
+/// speed and L the element's reference characteristic length (the one of the stable step);
+/// q = 0 in expansion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BulkViscosity {
+    /// Linear coefficient Q1 ≥ 0 (LS-DYNA default 0.06).
+    pub linear: f64,
+    /// Quadratic coefficient Q2 ≥ 0 (LS-DYNA default 1.5).
+    pub quadratic: f64,
+}
+
+impl Default for BulkViscosity {
+    /// Q1 = 0.06, Q2 = 1.5.
+    fn default() -> Self {
+        Self {
+            linear: 0.06,
+            quadratic: 1.5,
+        }
+    }
 }
 
 /// Selective (variable) mass scaling parameters: the density of each element whose step
@@ -252,6 +291,7 @@ impl Default for SolverConfig {
             constraints: Vec::new(),
             mass_scaling: None,
             impactor: None,
+            bulk_viscosity: None,
         }
     }
 }
@@ -283,6 +323,10 @@ pub struct Energies {
     /// Elastic energy stored in the pad at the last contact evaluation.
     #[serde(default)]
     pub pad_stored: f64,
+    /// Energy dissipated by the bulk viscosity (part of [`Self::internal`]), accumulated
+    /// from the element rates Δt q (−V̇) at the last half-step velocities.
+    #[serde(default)]
+    pub bulk_viscous: f64,
 }
 
 impl Energies {
@@ -367,6 +411,8 @@ const NO_FAIL: Fail = Fail {
 struct ElemRecord {
     fail: Fail,
     stress: Sym6,
+    /// Bulk-viscous dissipation Δt q (−V̇) of the last step (J).
+    bulk: f64,
 }
 
 /// Buffers reused by every step (allocated once by [`Model::scratch`]; not part of the state).
@@ -432,6 +478,9 @@ pub struct Model {
     hex_k0: Vec<f64>,
     tet_b0: Vec<[[f64; 3]; 4]>,
     tet_v0: Vec<f64>,
+    /// Reference characteristic lengths (m), hexahedra then tetrahedra (bulk viscosity).
+    elem_len0: Vec<f64>,
+    density: Vec<f64>,
     gather_ptr: Vec<u32>,
     gather_idx: Vec<u32>,
     tet_slot: Vec<[u32; 4]>,
@@ -753,6 +802,28 @@ impl Model {
             }
         }
         let wave_speed = materials.iter().map(|m| m.wave_speed()).collect();
+        let density = materials.iter().map(|m| m.density()).collect();
+        let mut elem_len0 = Vec::with_capacity(mesh.hex.len() + mesh.tet.len());
+        for (conn, &v) in mesh.hex.iter().zip(&hex_v0) {
+            elem_len0.push(hex8::characteristic_length(&gather(conn, &mesh.nodes), v));
+        }
+        for (conn, &v) in mesh.tet.iter().zip(&tet_v0) {
+            elem_len0.push(tet4::characteristic_length(&gather(conn, &mesh.nodes), v));
+        }
+        if let Some(bv) = &config.bulk_viscosity {
+            if !(bv.linear >= 0.0 && bv.linear.is_finite()) {
+                return Err(invalid(
+                    "config.bulk_viscosity.linear",
+                    format!("{} must be finite and ≥ 0", bv.linear),
+                ));
+            }
+            if !(bv.quadratic >= 0.0 && bv.quadratic.is_finite()) {
+                return Err(invalid(
+                    "config.bulk_viscosity.quadratic",
+                    format!("{} must be finite and ≥ 0", bv.quadratic),
+                ));
+            }
+        }
         let mut model = Self {
             mesh,
             materials,
@@ -767,6 +838,8 @@ impl Model {
             hex_k0,
             tet_b0,
             tet_v0,
+            elem_len0,
+            density,
             gather_ptr,
             gather_idx,
             tet_slot,
@@ -1012,6 +1085,7 @@ impl Model {
                 ElemRecord {
                     fail: NO_FAIL,
                     stress: [0.0; 6],
+                    bulk: 0.0,
                 };
                 nh + nt
             ],
@@ -1069,7 +1143,7 @@ impl Model {
         v: &[[f64; 3]],
         point: &mut PointState,
         out: &mut [[f64; 3]],
-    ) -> (f64, f64, bool, Sym6) {
+    ) -> (f64, f64, bool, Sym6, f64) {
         let conn = &self.mesh.hex[e];
         let ue = gather(conn, u);
         let ve = gather(conn, v);
@@ -1080,13 +1154,18 @@ impl Model {
         let j = (vol / self.hex_v0[e]).min(f.determinant());
         if !is_positive(j) {
             out.fill([0.0; 3]);
-            return (0.0, j, true, [0.0; 6]);
+            return (0.0, j, true, [0.0; 6], 0.0);
         }
         let b: [[f64; 3]; 8] = d.map(|di| di.map(|c| c / vol));
         let l = grad(&ve, &b);
         let m = self.mesh.hex_material[e] as usize;
         let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
-        stress_forces(&sigma, &d, out);
+        let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[e], vol);
+        if q != 0.0 {
+            stress_forces(&(sigma - Matrix3::identity() * q), &d, out);
+        } else {
+            stress_forces(&sigma, &d, out);
+        }
         let mut ehg = 0.0;
         if self.config.hourglass > 0.0 {
             let mut fh = [[0.0; 3]; 8];
@@ -1097,7 +1176,29 @@ impl Model {
                 }
             }
         }
-        (ehg, j, finite_block(out), to_sym6(&sigma))
+        (ehg, j, finite_block(out), to_sym6(&sigma), bulk)
+    }
+
+    /// Bulk-viscous pressure q (Pa) and the step's dissipation Δt q (−V̇) (J) of an element
+    /// of material `m`, reference length `len` (m) and volume `vol` (m³) with velocity
+    /// gradient `l` (see [`BulkViscosity`]); (0, 0) in expansion or when off.
+    #[inline]
+    fn bulk_pressure(&self, l: &Matrix3<f64>, m: usize, len: f64, vol: f64) -> (f64, f64) {
+        match self.config.bulk_viscosity {
+            Some(bv) => {
+                let rate = l.trace();
+                if rate < 0.0 {
+                    let q = self.density[m]
+                        * len
+                        * (bv.quadratic * len * rate * rate
+                            - bv.linear * self.wave_speed[m] * rate);
+                    (q, -self.dt * q * rate * vol)
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+            None => (0.0, 0.0),
+        }
     }
 
     /// Current coordinates, displacements and velocities of tetrahedron `e`.
@@ -1120,14 +1221,14 @@ impl Model {
         jbar: Option<f64>,
         point: &mut PointState,
         out: &mut [[f64; 3]],
-    ) -> (f64, bool, Sym6) {
+    ) -> (f64, bool, Sym6, f64) {
         let [x, ue, ve] = self.tet_fields(e, u, v);
         let (d, vol) = tet4::volume_derivatives(&x);
         let j = vol / self.tet_v0[e];
         let jb = jbar.unwrap_or(j);
         if !is_positive(j) || !is_positive(jb) {
             out.fill([0.0; 3]);
-            return (j.min(jb), true, [0.0; 6]);
+            return (j.min(jb), true, [0.0; 6], 0.0);
         }
         let mut f = grad(&ue, &self.tet_b0[e]);
         f += Matrix3::identity();
@@ -1138,8 +1239,14 @@ impl Model {
         let l = grad(&ve, &b);
         let m = self.mesh.tet_material[e] as usize;
         let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
-        stress_forces(&sigma, &d, out);
-        (j, finite_block(out), to_sym6(&sigma))
+        let nh = self.mesh.hex.len();
+        let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[nh + e], vol);
+        if q != 0.0 {
+            stress_forces(&(sigma - Matrix3::identity() * q), &d, out);
+        } else {
+            stress_forces(&sigma, &d, out);
+        }
+        (j, finite_block(out), to_sym6(&sigma), bulk)
     }
 
     /// Internal nodal forces f^int (N) at the state's displacement (into
@@ -1162,8 +1269,9 @@ impl Model {
         let v = &state.velocity[..];
         let (hex_force, tet_force) = scratch.elem_force.split_at_mut(8 * nh);
         let (hex_fail, tet_fail) = scratch.elem.split_at_mut(nh);
-        let mark = |rec: &mut ElemRecord, j: f64, finite: bool, stress: Sym6| {
+        let mark = |rec: &mut ElemRecord, j: f64, finite: bool, stress: Sym6, bulk: f64| {
             rec.stress = stress;
+            rec.bulk = bulk;
             let fl = &mut rec.fail;
             if fl.step == u64::MAX && (!is_positive(j) || !finite) {
                 *fl = Fail {
@@ -1182,10 +1290,10 @@ impl Model {
             .for_each(|(c, (((fc, pc), hc), flc))| {
                 for (k, p) in pc.iter_mut().enumerate() {
                     let e = c * CHUNK + k;
-                    let (ehg, j, finite, st) =
+                    let (ehg, j, finite, st, bulk) =
                         self.hex_element(e, u, v, p, &mut fc[8 * k..8 * k + 8]);
                     hc[k] = ehg;
-                    mark(&mut flc[k], j, finite, st);
+                    mark(&mut flc[k], j, finite, st, bulk);
                 }
             });
         match self.config.tet {
@@ -1198,9 +1306,9 @@ impl Model {
                     .for_each(|(c, ((fc, pc), flc))| {
                         for (k, p) in pc.iter_mut().enumerate() {
                             let e = c * CHUNK + k;
-                            let (j, finite, st) =
+                            let (j, finite, st, bulk) =
                                 self.tet_element(e, u, v, None, p, &mut fc[4 * k..4 * k + 4]);
-                            mark(&mut flc[k], j, finite, st);
+                            mark(&mut flc[k], j, finite, st, bulk);
                         }
                     });
             }
@@ -1247,9 +1355,9 @@ impl Model {
                                     + sj[s[2] as usize]
                                     + sj[s[3] as usize]);
                             let jb = (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e];
-                            let (j, finite, st) =
+                            let (j, finite, st, bulk) =
                                 self.tet_element(e, u, v, Some(jb), p, &mut fc[4 * k..4 * k + 4]);
-                            mark(&mut flc[k], j, finite, st);
+                            mark(&mut flc[k], j, finite, st, bulk);
                         }
                     });
             }
@@ -1364,6 +1472,9 @@ impl Model {
         state.energies.external += we;
         state.energies.kinetic = ke;
         state.energies.hourglass = scratch.hex_hourglass.iter().sum();
+        if self.config.bulk_viscosity.is_some() {
+            state.energies.bulk_viscous += scratch.elem.iter().map(|r| r.bulk).sum::<f64>();
+        }
         if let (Some(imp), Some(ist), Some(f)) =
             (&self.config.impactor, &mut state.impactor, contact_total)
         {

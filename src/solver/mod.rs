@@ -48,8 +48,8 @@ pub mod tet4;
 pub use contact::{impact_site, ImpactSite, Impactor, ImpactorFace, ImpactorState, PadLaw};
 pub use error::{ElementKind, SolverError};
 pub use explicit::{
-    Energies, MassScaling, MassScalingReport, Mesh, Model, Scratch, SolverConfig, SolverState,
-    TetFormulation, VelocityConstraint,
+    BulkViscosity, Energies, MassScaling, MassScalingReport, Mesh, Model, Scratch, SolverConfig,
+    SolverState, TetFormulation, VelocityConstraint,
 };
 pub use from_mesh::{added_mass_per_structure, from_mesh, ConversionSummary, SolverInput};
 pub use loads::{ForceHistory, ForcePatch, IncidentWave, LoadError, PressureHistory};
