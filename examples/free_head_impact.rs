@@ -25,8 +25,8 @@ use headmodel::material::MaterialLibrary;
 use headmodel::mesh::{build_mesh, MeshOptions};
 use headmodel::solver::loads::{ForceHistory, ForcePatch};
 use headmodel::solver::{
-    added_mass_per_structure, from_mesh, impact_site, Impactor, MassScaling, Model, PadLaw,
-    SolverConfig, SolverError, SolverState,
+    added_mass_per_structure, from_mesh, hourglass_per_structure, impact_site, Impactor,
+    MassScaling, Model, PadLaw, SolverConfig, SolverError, SolverState,
 };
 
 /// Impactor of the Nahum experiment (validation.md).
@@ -248,6 +248,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut at_peak = (0u32, 0.0, 0.0); // contact nodes, area m², largest penetration m
     let mut history: Vec<(f64, f64)> = Vec::new(); // (t, |F|)
     let mut next_print = 0.0;
+    let (mut hg_max, mut hg_max_t, mut hg_max_wint) = (0.0, 0.0, 0.0);
+    let mut hg_structures = Vec::new();
     let mut first_step = state.step == 0;
     let t_run = Instant::now();
     let mut done = 0;
@@ -303,6 +305,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             return Err(e.into());
         }
         done += n;
+        if state.energies.hourglass > hg_max {
+            (hg_max, hg_max_t, hg_max_wint) = (
+                state.energies.hourglass,
+                state.time(),
+                state.energies.internal,
+            );
+            let mut per: Vec<(String, f64)> =
+                hourglass_per_structure(&mesh, &table, &model, &scratch)?
+                    .into_iter()
+                    .collect();
+            per.sort_by(|a, b| b.1.total_cmp(&a.1));
+            hg_structures = per;
+        }
         if state.time() + 0.5 * dt >= next_print || done == steps {
             next_print += 1e-3;
             print_line(&state);
@@ -390,6 +405,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         e.pad_stored,
         e.pad_dissipated(),
         e.balance_error_percent()
+    );
+    println!(
+        "hourglass energy: largest {hg_max:.4} J at {:.2} ms = {:.1} % of the internal work then; by structure: {}",
+        hg_max_t * 1e3,
+        100.0 * hg_max / hg_max_wint.max(1e-300),
+        hg_structures
+            .iter()
+            .take(4)
+            .map(|(k, e)| format!("{k} {e:.4} J"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     if let Some(r) = model.mass_scaling() {
         println!(

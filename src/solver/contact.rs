@@ -98,25 +98,26 @@ impl PadLaw {
     /// about 7.9 kN peak and 6–8 ms with an impulse of about 30 N·s (restitution ≈ 0.2 for
     /// the reduced mass of about 2.5 kg).
     ///
-    /// Law and why: a linear pressure per unit area (k = 1) with E = 300 kPa over a
-    /// reference thickness h = 25 mm (E/h = 12 MPa/m) and Hunt–Crossley damping
-    /// c = 0.6 s/m. With a flat face on the curved forehead the contact area grows with
+    /// Law and why: a linear pressure per unit area (k = 1) with E = 450 kPa over a
+    /// reference thickness h = 25 mm (E/h = 18 MPa/m) and Hunt–Crossley damping
+    /// c = 0.75 s/m. With a flat face on the curved forehead the contact area grows with
     /// the penetration δ, so the total force grows like δ² (as in a Hertz contact) while the
     /// pressure stays at a few hundred kPa (a foam pad); a purely linear total force with a
     /// 6 ms pulse would peak at about 13 kN. In Hunt–Crossley form the restitution depends
-    /// on c v only (not on E): c v ≈ 6 at 9.94 m/s dissipates most of the ≈ 125 J of
+    /// on c v only (not on E): c v ≈ 7.5 at 9.94 m/s dissipates most of the ≈ 125 J of
     /// relative kinetic energy and gives the impulse of about 30 N·s (restitution ≈ 0.2);
-    /// E then sets the peak and the duration. Tuned against the head taken as a rigid body
-    /// of the default head's mass and exterior at 6 mm (examples/free_head_impact.rs
-    /// prints this estimate and the deformable result): peak 7.8 kN at 3.2 ms, 7.1 ms above
-    /// 10 % of the peak, impulse 30.9 N·s. A plausible pad, not the one of the experiment,
-    /// whose properties are not documented here.
+    /// E then sets the peak and the duration. Tuned on the default head at 6 mm: taken as
+    /// one rigid body the pulse would peak at 9.4 kN (impulse 30.2 N·s); the deformable
+    /// head (scalp and skull compliance in series) gives about 7.9 kN at 3 ms, about 7 ms
+    /// above 10 % of the peak and 31 N·s (examples/free_head_impact.rs prints both). A
+    /// plausible pad, not the one of the experiment, whose properties are not documented
+    /// here.
     pub fn nahum() -> Self {
         Self {
-            modulus: 300.0e3,
+            modulus: 450.0e3,
             thickness: 0.025,
             exponent: 1.0,
-            damping: 0.6,
+            damping: 0.75,
         }
     }
 

@@ -930,6 +930,22 @@ impl Model {
         &self.added_mass[self.added_mass.len().min(self.mesh.hex.len())..]
     }
 
+    /// Stored hourglass energy ½ k Σ q² (J) per material index at the last force evaluation
+    /// in `scratch` (the sum of [`Scratch::hex_hourglass_energy`] over the hexahedra of each
+    /// material); its total is [`Energies::hourglass`].
+    pub fn hourglass_per_material(&self, scratch: &Scratch) -> Vec<f64> {
+        let mut out = vec![0.0; self.materials.len()];
+        for (&m, &e) in self
+            .mesh
+            .hex_material
+            .iter()
+            .zip(scratch.hex_hourglass_energy())
+        {
+            out[m as usize] += e;
+        }
+        out
+    }
+
     /// Selective mass scaling (module doc): per-element density ratios, added nodal masses
     /// and the report, from the unscaled element steps at displacement `u`.
     fn scale_masses(&mut self, ms: MassScaling, u: &[[f64; 3]]) {

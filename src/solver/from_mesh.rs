@@ -21,7 +21,7 @@ use std::collections::BTreeMap;
 use nalgebra::Vector3;
 
 use super::error::{invalid, SolverError};
-use super::explicit::{Mesh, Model, SolverConfig, SolverState};
+use super::explicit::{Mesh, Model, Scratch, SolverConfig, SolverState};
 use crate::anatomy::StructureTable;
 use crate::material::{Material, MaterialLibrary, PointState, Solid};
 use crate::mesh;
@@ -211,18 +211,44 @@ pub fn added_mass_per_structure(
     table: &StructureTable,
     model: &Model,
 ) -> Result<BTreeMap<String, f64>, SolverError> {
-    let mut out = BTreeMap::new();
     if model.mass_scaling().is_none() {
-        return Ok(out);
+        return Ok(BTreeMap::new());
     }
-    let added = model.hex_added_mass();
-    if mesh.structure.len() != added.len() || !model.mesh().tet.is_empty() {
+    per_structure(mesh, table, model, model.hex_added_mass())
+}
+
+/// Stored hourglass energy (J) per structure key at the last force evaluation in
+/// `scratch`: Σ over the hexahedra of each structure of
+/// [`super::Scratch::hex_hourglass_energy`] (numbering as in [`added_mass_per_structure`]).
+/// Every structure with elements appears. Errors as [`added_mass_per_structure`].
+pub fn hourglass_per_structure(
+    mesh: &mesh::Mesh,
+    table: &StructureTable,
+    model: &Model,
+    scratch: &Scratch,
+) -> Result<BTreeMap<String, f64>, SolverError> {
+    per_structure(mesh, table, model, scratch.hex_hourglass_energy())
+}
+
+/// Σ of one value per hexahedron over the hexahedra of each structure key.
+fn per_structure(
+    mesh: &mesh::Mesh,
+    table: &StructureTable,
+    model: &Model,
+    values: &[f64],
+) -> Result<BTreeMap<String, f64>, SolverError> {
+    let mut out = BTreeMap::new();
+    let added = values;
+    if mesh.structure.len() != added.len()
+        || added.len() != model.mesh().hex.len()
+        || !model.mesh().tet.is_empty()
+    {
         return Err(invalid(
             "mesh.structure",
             format!(
                 "has {} entries for a model of {} hexahedra and {} tetrahedra",
                 mesh.structure.len(),
-                added.len(),
+                model.mesh().hex.len(),
                 model.mesh().tet.len()
             ),
         ));

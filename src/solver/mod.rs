@@ -51,5 +51,7 @@ pub use explicit::{
     BulkViscosity, Energies, MassScaling, MassScalingReport, Mesh, Model, Scratch, SolverConfig,
     SolverState, TetFormulation, VelocityConstraint,
 };
-pub use from_mesh::{added_mass_per_structure, from_mesh, ConversionSummary, SolverInput};
+pub use from_mesh::{
+    added_mass_per_structure, from_mesh, hourglass_per_structure, ConversionSummary, SolverInput,
+};
 pub use loads::{ForceHistory, ForcePatch, IncidentWave, LoadError, PressureHistory};
