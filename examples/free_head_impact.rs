@@ -15,7 +15,8 @@
 //!
 //! `cargo run --release --example free_head_impact -- [impactor|patch] [ms=20] [h=6] [dt=0.55] [radius=15]`
 //! (`ms` simulated milliseconds, `h` element size mm, `dt` target step µs, 0 for none,
-//! `radius` patch radius mm).
+//! `radius` patch radius mm; `pad_e=` (kPa) and `pad_c=` (s/m) override the pad's modulus and
+//! damping).
 
 use std::time::Instant;
 
@@ -24,8 +25,8 @@ use headmodel::material::MaterialLibrary;
 use headmodel::mesh::{build_mesh, MeshOptions};
 use headmodel::solver::loads::{ForceHistory, ForcePatch};
 use headmodel::solver::{
-    added_mass_per_structure, from_mesh, impact_site, Impactor, MassScaling, Model, PadLaw,
-    SolverConfig, SolverError, SolverState,
+    added_mass_per_structure, from_mesh, hourglass_per_structure, impact_site, Impactor,
+    MassScaling, Model, PadLaw, SolverConfig, SolverError, SolverState,
 };
 
 /// Impactor of the Nahum experiment (validation.md).
@@ -87,6 +88,7 @@ fn rigid_estimate(
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut use_patch = false;
+    let mut pad = PadLaw::nahum();
     let (mut t_end_ms, mut h_mm, mut dt_us, mut radius_mm) = (20.0, 6.0, 0.55, 15.0);
     for a in std::env::args().skip(1) {
         match a.split_once('=') {
@@ -96,6 +98,8 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("h", v)) => h_mm = v.parse()?,
             Some(("dt", v)) => dt_us = v.parse()?,
             Some(("radius", v)) => radius_mm = v.parse()?,
+            Some(("pad_e", v)) => pad.modulus = v.parse::<f64>()? * 1e3,
+            Some(("pad_c", v)) => pad.damping = v.parse()?,
             _ => return Err(format!("unknown argument {a:?} (see the example's doc)").into()),
         }
     }
@@ -149,7 +153,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             dir,
             site.point,
             None,
-            PadLaw::nahum(),
+            pad,
             &mesh.nodes,
             &mesh.exterior,
         )?;
@@ -241,8 +245,11 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let chunk = ((1e-4 / dt).round() as u64).max(1); // output every ~0.1 ms
     let mut impulse = [0.0; 3]; // leapfrog impulse Σ Δt_v F(t_n) on the head
     let (mut peak, mut t_peak, mut first, mut last) = (0.0, 0.0, None::<f64>, 0.0);
+    let mut at_peak = (0u32, 0.0, 0.0); // contact nodes, area m², largest penetration m
     let mut history: Vec<(f64, f64)> = Vec::new(); // (t, |F|)
     let mut next_print = 0.0;
+    let (mut hg_max, mut hg_max_t, mut hg_max_wint) = (0.0, 0.0, 0.0);
+    let mut hg_structures = Vec::new();
     let mut first_step = state.step == 0;
     let t_run = Instant::now();
     let mut done = 0;
@@ -280,6 +287,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
                 }
                 if fm > peak {
                     (peak, t_peak) = (fm, t);
+                    if let Some(i) = state.impactor {
+                        at_peak = (i.contact_nodes, i.contact_area, i.max_penetration);
+                    }
                 }
             }
             r.and_then(|_| model.check(&state, &scratch))
@@ -295,6 +305,19 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             return Err(e.into());
         }
         done += n;
+        if state.energies.hourglass > hg_max {
+            (hg_max, hg_max_t, hg_max_wint) = (
+                state.energies.hourglass,
+                state.time(),
+                state.energies.internal,
+            );
+            let mut per: Vec<(String, f64)> =
+                hourglass_per_structure(&mesh, &table, &model, &scratch)?
+                    .into_iter()
+                    .collect();
+            per.sort_by(|a, b| b.1.total_cmp(&a.1));
+            hg_structures = per;
+        }
         if state.time() + 0.5 * dt >= next_print || done == steps {
             next_print += 1e-3;
             print_line(&state);
@@ -324,6 +347,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             first.unwrap_or(0.0) * 1e3,
             last * 1e3,
             (last - first.unwrap_or(0.0)) * 1e3
+        );
+        println!(
+            "  at the peak: {} nodes in contact, loaded area {:.2} cm² (mean pressure {:.1} kPa), largest pad penetration {:.2} mm",
+            at_peak.0,
+            at_peak.1 * 1e4,
+            peak / at_peak.1.max(1e-12) * 1e-3,
+            at_peak.2 * 1e3
         );
         for frac in [0.05, 0.1, 0.5] {
             let above: Vec<f64> = history
@@ -375,6 +405,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         e.pad_stored,
         e.pad_dissipated(),
         e.balance_error_percent()
+    );
+    println!(
+        "hourglass energy: largest {hg_max:.4} J at {:.2} ms = {:.1} % of the internal work then; by structure: {}",
+        hg_max_t * 1e3,
+        100.0 * hg_max / hg_max_wint.max(1e-300),
+        hg_structures
+            .iter()
+            .take(4)
+            .map(|(k, e)| format!("{k} {e:.4} J"))
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     if let Some(r) = model.mass_scaling() {
         println!(
