@@ -177,7 +177,10 @@ impl SkullKinematics {
             });
         }
         let (time, back) = if state.step > 0 {
-            (state.time() - 0.5 * state.dt, 0.5 * state.dt)
+            (
+                state.t0 + (state.step as f64 - 0.5) * state.dt,
+                0.5 * state.dt,
+            )
         } else {
             (state.time(), 0.0)
         };

@@ -536,7 +536,8 @@ impl InjuryTracker {
             });
         }
         let (time, back) = if state.step > 0 {
-            (state.time() - state.dt, state.dt)
+            // t_n = t0 + n Δt with n = step − 1, as the solver counts time.
+            (state.t0 + (state.step - 1) as f64 * state.dt, state.dt)
         } else {
             (state.time(), 0.0)
         };
