@@ -111,6 +111,40 @@ fn default_sensors_lie_in_the_brain_near_the_inner_skull() {
                 l.sensor.name
             );
         }
+        // A linear pressure field given at the element centres is read exactly at a site
+        // whose element's 27 neighbours (around its 8 nodes) are all brain, and to first
+        // order (well within |∇p| h) where some of them are CSF.
+        let grad = [3.0e6, -1.5e6, 0.8e6];
+        let f = |p: [f64; 3]| 2.0e4 + grad[0] * p[0] + grad[1] * p[1] + grad[2] * p[2];
+        let gnorm = (grad[0] * grad[0] + grad[1] * grad[1] + grad[2] * grad[2]).sqrt();
+        let mut exact = 0;
+        let values: Vec<f64> = sel
+            .elements()
+            .iter()
+            .map(|&e| f(m.element_centre(e as usize)))
+            .collect();
+        let read = set.interpolate(&values).unwrap();
+        for (l, r) in set.sensors().iter().zip(&read) {
+            let want = f(l.sensor.position);
+            if l.weights.len() == 27 {
+                assert!(
+                    (r - want).abs() < 1e-9 * want.abs(),
+                    "{}: {r} vs {want}",
+                    l.sensor.name
+                );
+                exact += 1;
+            } else {
+                assert!(
+                    (r - want).abs() < 0.1 * gnorm * h,
+                    "{}: {r} vs {want}",
+                    l.sensor.name
+                );
+            }
+        }
+        if h == 0.004 {
+            // Parietal and occipital are fully surrounded by brain at 4 mm.
+            assert!(exact >= 2, "{exact} sites with all neighbours in the brain");
+        }
         // A point in the skull and one outside the head are refused by name and in mm.
         let e = SensorSet::locate(
             vec![Sensor::from_mm("vertex", [0.0, -20.0, 200.0])],

@@ -20,6 +20,9 @@
 //! selected gets the exact value of a linear field (the neighbours' centroids are symmetric
 //! about it), so a sensor in an element away from the selection's boundary reproduces a
 //! linear pressure field exactly; next to the boundary the one-sided average is first-order.
+//! At the default sites of the default head (tests/injury_default_head.rs), a linear field
+//! is read exactly at the parietal and occipital sites at 4 mm and within 0.05 |∇p| h at
+//! the others, whose element has CSF among its node neighbours.
 //!
 //! **Default sensors** ([`default_sensors`]): the four transducer sites of Nahum et al. 1977
 //! in the embedded default head ([`crate::anatomy::default_head()`], RAS, mm; brain centroid
