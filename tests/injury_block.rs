@@ -9,7 +9,7 @@ use std::time::Instant;
 use headmodel::anatomy::StructureTable;
 use headmodel::injury::metrics::max_principal_strain;
 use headmodel::injury::{
-    Criterion, Field, InjuryError, InjuryTracker, Selection, StrainMeasure, TrackerOptions,
+    Criterion, Field, InjuryError, InjuryTracker, Selection, Sensor, StrainMeasure, TrackerOptions,
 };
 use headmodel::material::MaterialLibrary;
 use headmodel::mesh::{build_mesh, MeshOptions};
@@ -287,4 +287,52 @@ fn selection_and_model_errors() {
         .update(&other, &other.initial_state(), &other.scratch())
         .unwrap_err();
     assert!(matches!(e, InjuryError::Mismatch { .. }), "{e}");
+}
+
+/// The skull's centre of mass on the layered head block through the mesher and
+/// `from_mesh`: the skull node set, and an acceleration that matches the net force on a
+/// free skull-only push at the first sample interval; snapshots of the serde parts.
+#[test]
+fn skull_kinematics_and_snapshots_on_the_head_block() {
+    use headmodel::injury::{default_sensors, SensorSet, SkullKinematics};
+    let (mesh, table) = head_block();
+    let input = from_mesh(&mesh, &MaterialLibrary::default(), &table).unwrap();
+    let (model, mut state) = input.into_model(SolverConfig::default()).unwrap();
+    let mut skull = SkullKinematics::skull(&model, &mesh.structure, &table).unwrap();
+    // The skull layer (z ∈ [4, 5] mm) has 7 × 7 × 2 nodes.
+    assert_eq!(skull.nodes().len(), 98);
+    let e =
+        SkullKinematics::from_structures(&model, &mesh.structure, &table, &["bone"]).unwrap_err();
+    assert!(e.to_string().contains("\"bone\""), "{e}");
+    // An initial velocity of the whole block: the centre of mass moves uniformly, so the
+    // first samples have that velocity and no acceleration.
+    for v in state.velocity.iter_mut() {
+        *v = [0.0, 0.0, -2.0];
+    }
+    let mut scratch = model.scratch();
+    let s0 = skull.sample(&model, &state).unwrap();
+    assert_eq!(s0.velocity, [0.0, 0.0, -2.0]);
+    model.run(&mut state, &mut scratch, 4, |_t, _f| {}).unwrap();
+    let s1 = skull.sample(&model, &state).unwrap();
+    assert!(s1.acceleration.unwrap().iter().all(|a| a.abs() < 1e-6));
+    assert!((s1.position[2] - s0.position[2] + 2.0 * (s1.time - s0.time)).abs() < 1e-15);
+    // Serde snapshots of the kinematics and of the located sensors round-trip.
+    let json = serde_json::to_string(&skull).unwrap();
+    let back: SkullKinematics = serde_json::from_str(&json).unwrap();
+    assert_eq!(back, skull);
+    let sel = Selection::brain(&mesh.structure, &table).unwrap();
+    let brain_point = Sensor::from_mm("mid", [3.0, 3.0, 1.5]);
+    let set = SensorSet::locate(vec![brain_point], model.mesh(), &sel).unwrap();
+    let back: SensorSet = serde_json::from_str(&serde_json::to_string(&set).unwrap()).unwrap();
+    assert_eq!(back, set);
+    // The default sites are not in this small block.
+    let e = SensorSet::locate(default_sensors(), model.mesh(), &sel).unwrap_err();
+    assert!(
+        e.to_string()
+            .starts_with("sensor frontal at (8.00, 23.00, 53.00) mm"),
+        "{e}"
+    );
+    let o = TrackerOptions::default();
+    let back: TrackerOptions = serde_json::from_str(&serde_json::to_string(&o).unwrap()).unwrap();
+    assert_eq!(back, o);
 }
