@@ -99,7 +99,7 @@ pub enum InjuryError {
         reason: String,
     },
     /// Samples must come in time order.
-    #[error("injury sample at t = {time} s is before the previous sample at t = {previous} s")]
+    #[error("sample at t = {time} s does not follow the previous sample at t = {previous} s")]
     TimeNotIncreasing {
         /// The new sample's time (s).
         time: f64,
