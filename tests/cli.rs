@@ -167,10 +167,20 @@ fn simulate_refuses_bad_flags_and_prints_a_config() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("--end-time"), "{err}");
     let out = headmodel()
-        .args(["simulate", "blast", "--element-size", "8mm", "--print-config"])
+        .args([
+            "simulate",
+            "blast",
+            "--element-size",
+            "8mm",
+            "--print-config",
+        ])
         .output()
         .unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
     let cfg = headmodel::scenario::ScenarioConfig::from_json(&text, "stdout").unwrap();
     assert_eq!(cfg.mesh.element_size, 8e-3);
@@ -185,5 +195,8 @@ fn simulate_refuses_bad_flags_and_prints_a_config() {
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(err.contains("case.json") && err.contains("end_tim"), "{err}");
+    assert!(
+        err.contains("case.json") && err.contains("end_tim"),
+        "{err}"
+    );
 }

@@ -289,7 +289,12 @@ pub fn injury_maps(
         .iter()
         .map(|&c| rasterise_cut(mesh, c, pixel))
         .collect();
-    let widest = rasters.iter().map(|r| r.0.max(r.1)).max().unwrap_or(1).max(1);
+    let widest = rasters
+        .iter()
+        .map(|r| r.0.max(r.1))
+        .max()
+        .unwrap_or(1)
+        .max(1);
     let zoom = 340usize.div_ceil(widest).max(1);
     let (gap, caption) = (10usize, 42usize);
     let pw = rasters.iter().map(|r| r.0).max().unwrap_or(0) * zoom;
