@@ -2,7 +2,7 @@
 
 use std::path::PathBuf;
 
-use super::config::{LoadSpec, ScenarioConfig, NAHUM_DIRECTION};
+use super::config::{default_mass_scaling_dt, LoadSpec, ScenarioConfig, NAHUM_DIRECTION};
 use super::run::{run, RunOptions, RunSummary};
 use super::ScenarioError;
 use crate::mesh::cli::parse_length;
@@ -74,6 +74,7 @@ pub struct CommonArgs {
     #[arg(long)]
     pub vtu_interval: Option<String>,
     /// Selective mass scaling to this time step, with unit ("0.4us"); "none" for none.
+    /// Default for `nahum` and `blast`: 0.55 µs × h / 6 mm.
     #[arg(long)]
     pub mass_scaling_dt: Option<String>,
     /// Worker threads (0: all cores).
@@ -183,6 +184,10 @@ pub fn config_from_args(case: &CaseArg) -> Result<(ScenarioConfig, CommonArgs), 
     };
     if let Some(h) = &common.element_size {
         cfg.mesh.element_size = length(h, "--element-size")?;
+        if !matches!(case, CaseArg::Custom { .. }) {
+            // The ready-made cases scale their mass-scaling target with the element size.
+            cfg.mass_scaling_dt = Some(default_mass_scaling_dt(cfg.mesh.element_size));
+        }
     }
     if let Some(t) = &common.end_time {
         cfg.end_time = parse_time(t, "--end-time")?;

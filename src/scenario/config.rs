@@ -200,6 +200,14 @@ pub struct ScenarioConfig {
     pub threads: usize,
 }
 
+/// The default mass-scaling target of the ready-made cases at element size `h` (m):
+/// 0.55 µs at 6 mm, proportional to h (the stable step of a voxel mesh is). At 6 mm this
+/// scales only the stiffest small parts (vertebrae, teeth, skull tables) and adds well under
+/// 1 % of the head's mass; the run reports the figure and warns above 1 %.
+pub fn default_mass_scaling_dt(h: f64) -> f64 {
+    0.55e-6 * h / 6e-3
+}
+
 /// Direction of the Nahum blow in the head frame: (0, −cos 45°, −sin 45°).
 pub const NAHUM_DIRECTION: [f64; 3] = [
     0.0,
@@ -233,7 +241,7 @@ fn direction(name: &str, d: [f64; 3]) -> Result<(), ScenarioError> {
 impl ScenarioConfig {
     /// Nahum experiment 37 reproduced physically: the 5.59 kg impactor at 9.94 m/s with the
     /// documented pad striking the frontal bone along (0, −cos 45°, −sin 45°), free head,
-    /// 20 ms, at element size `h` (m).
+    /// 20 ms, at element size `h` (m), with mass scaling to [`default_mass_scaling_dt`].
     pub fn nahum(h: f64) -> Self {
         Self {
             name: "nahum".into(),
@@ -248,7 +256,7 @@ impl ScenarioConfig {
                 site: None,
             }],
             end_time: 20e-3,
-            mass_scaling_dt: None,
+            mass_scaling_dt: Some(default_mass_scaling_dt(h)),
             sensors: None,
             brain: None,
             thresholds: ThresholdSpec::default(),
