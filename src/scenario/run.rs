@@ -587,8 +587,12 @@ fn run_in_pool(
         .mass_scaling()
         .map_or(0.0, |r| 100.0 * r.added_fraction);
     if !opts.quiet {
-        for l in &case.mesh_report {
-            eprintln!("  {l}");
+        eprintln!("  {}", case.mesh_report[0]);
+        if case.mesh_report.len() > 1 {
+            eprintln!(
+                "  {} mesh warnings (listed in report.txt)",
+                case.mesh_report.len() - 1
+            );
         }
         eprintln!(
             "  dt = {:.4} µs, added mass {:.3} %, {} brain elements, {} sensors",
