@@ -80,3 +80,47 @@ fn hourglass_energy_per_material_and_structure() {
     // The skull table (stiff) holds more than the skin per element.
     assert!(per_s["skull_table"] > per_s["skin"]);
 }
+
+/// A gas (no shear stiffness) still resists hourglass modes: its hourglass stiffness uses
+/// the bulk modulus K in place of Young's modulus, ½ k0 a² = 0.75 κ K h a² for a cube.
+#[test]
+fn gas_hourglass_uses_the_bulk_modulus() {
+    use headmodel::material::gas::{GasProcess, IdealGas};
+    use headmodel::material::Solid;
+    use headmodel::solver::{block, Mesh, Model};
+    let gas = IdealGas::new(
+        "air",
+        1.2,
+        287.05,
+        293.15,
+        101_325.0,
+        0.0,
+        GasProcess::Isothermal,
+        1.4,
+    )
+    .unwrap();
+    let k = gas.initial_moduli().bulk;
+    assert!(k > 9e4 && gas.initial_moduli().shear == 0.0);
+    let h = 0.006;
+    let n = [1, 1, 1];
+    let mesh = Mesh {
+        nodes: block::nodes(n, [h; 3]),
+        hex: block::hexahedra(n),
+        hex_material: vec![0],
+        ..Mesh::default()
+    };
+    let config = SolverConfig::default();
+    let kappa = config.hourglass;
+    let model = Model::new(mesh, vec![Solid::IdealGas(gas)], config).unwrap();
+    let mut state = model.initial_state();
+    let a = 1e-5;
+    for (u, x) in state.displacement.iter_mut().zip(&model.mesh().nodes) {
+        let (i, j) = ((x[0] / h).round() as i64, (x[1] / h).round() as i64);
+        u[2] = if (i + j) % 2 == 0 { a } else { -a };
+    }
+    let mut scratch = model.scratch();
+    model.step(&mut state, &mut scratch).unwrap();
+    let want = 0.75 * kappa * k * h * a * a;
+    let got = state.energies.hourglass;
+    assert!((got / want - 1.0).abs() < 1e-9, "{got} vs {want}");
+}

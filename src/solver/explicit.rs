@@ -657,11 +657,17 @@ impl Model {
         let mut hex_v0 = Vec::with_capacity(mesh.hex.len());
         let mut hex_gamma0 = Vec::with_capacity(mesh.hex.len());
         let mut hex_k0 = Vec::with_capacity(mesh.hex.len());
+        // Hourglass modulus: the initial Young's modulus, or the bulk modulus for a material
+        // without shear stiffness (a gas: E = 0 would leave its hourglass modes free).
         let young: Vec<f64> = materials
             .iter()
             .map(|m| {
                 let mo = m.initial_moduli();
-                9.0 * mo.bulk * mo.shear / (3.0 * mo.bulk + mo.shear)
+                if mo.shear > 0.0 {
+                    9.0 * mo.bulk * mo.shear / (3.0 * mo.bulk + mo.shear)
+                } else {
+                    mo.bulk
+                }
             })
             .collect();
         for (e, conn) in mesh.hex.iter().enumerate() {

@@ -27,7 +27,9 @@
 //! hourglass modes; an hourglass deformation carried through a large rotation resists in
 //! reference directions, as no co-rotation is applied.) Stiffness
 //! k = κ E V Σ_Jk b_Jk² (N/m), E the initial Young's modulus 9KG/(3K + G) of the material
-//! (≈ 3G for near-incompressible tissue: the bulk modulus does not enter) and κ the
+//! (≈ 3G for near-incompressible tissue: the bulk modulus does not enter; for a material
+//! without shear stiffness, a gas, the solver uses its bulk modulus K instead, since E = 0
+//! would leave the hourglass modes of the air cavities unresisted) and κ the
 //! user coefficient ([`DEFAULT_HOURGLASS`]); κ = 4/3 would give the full-integration
 //! energy of an hourglass mode of a cube, κ = 0.05–0.1 is the usual explicit choice
 //! (LS-DYNA IHQ = 4/5 uses 0.03–0.1).
