@@ -340,3 +340,36 @@ fn run_with_sees_the_motion() {
         assert!(u[1].abs() < 1e-12 && u[2].abs() < 1e-12);
     }
 }
+
+/// `with_impactor` adds the impactor to a built model and its state: the run is the same
+/// as with the impactor in the configuration from the start.
+#[test]
+fn with_impactor_equals_the_configured_impactor() {
+    let mesh = block_mesh([3, 3, 2], [0.03, 0.03, 0.02]);
+    let imp = flat_impactor(&mesh, 0.05, 1.0, PadLaw::linear(1e5, 0.01));
+    let mat = linear(1e6, 0.3, 1000.0);
+    let a_model = Model::new(
+        mesh.clone(),
+        vec![mat.clone()],
+        SolverConfig {
+            impactor: Some(imp.clone()),
+            ..SolverConfig::default()
+        },
+    )
+    .unwrap();
+    let mut a = a_model.initial_state();
+    let plain = Model::new(mesh, vec![mat], SolverConfig::default()).unwrap();
+    let mut b = plain.initial_state();
+    assert!(b.impactor.is_none());
+    let b_model = plain.with_impactor(imp.clone(), &mut b).unwrap();
+    assert_eq!(a, b);
+    for (m, s) in [(&a_model, &mut a), (&b_model, &mut b)] {
+        let mut scratch = m.scratch();
+        m.run(s, &mut scratch, 200, |_, _| {}).unwrap();
+    }
+    assert_eq!(a, b);
+    // The impactor did hit the block (its velocity changed).
+    assert_ne!(a.impactor.unwrap().velocity, imp.velocity());
+    // Not after the first step.
+    assert!(b_model.clone().with_impactor(imp, &mut b).is_err());
+}

@@ -906,6 +906,33 @@ impl Model {
     pub fn config(&self) -> &SolverConfig {
         &self.config
     }
+
+    /// The same model with `impactor` as [`SolverConfig::impactor`] (replacing any), and
+    /// `state` (at rest, step 0) given its initial impactor state; e.g. after
+    /// [`super::impact_site`] has used this model's masses. Make the [`Scratch`] after this
+    /// call. Errors when the state has already been stepped or the impactor's nodes are
+    /// out of range.
+    pub fn with_impactor(
+        mut self,
+        impactor: Impactor,
+        state: &mut SolverState,
+    ) -> Result<Self, SolverError> {
+        if state.step != 0 {
+            return Err(invalid(
+                "state.step",
+                format!(
+                    "{} steps taken; add the impactor before the first",
+                    state.step
+                ),
+            ));
+        }
+        impactor
+            .check_nodes(self.mesh.nodes.len())
+            .map_err(|e| invalid("impactor", e.to_string()))?;
+        state.impactor = Some(impactor.initial_state());
+        self.config.impactor = Some(impactor);
+        Ok(self)
+    }
     /// Lumped nodal masses (kg).
     pub fn mass(&self) -> &[f64] {
         &self.mass
