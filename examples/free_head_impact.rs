@@ -295,11 +295,17 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             r.and_then(|_| model.check(&state, &scratch))
         };
         if let Err(e) = res {
+            let loaded: Vec<u32> = match (&patch, &model.config().impactor) {
+                (Some(p), _) => p.nodes.clone(),
+                (None, Some(i)) => i.nodes().to_vec(),
+                (None, None) => Vec::new(),
+            };
             report_failure(
                 &e,
                 &model,
                 &hex_structure,
                 &table,
+                &loaded,
                 t_run.elapsed().as_secs_f64(),
             );
             return Err(e.into());
@@ -455,6 +461,7 @@ fn report_failure(
     model: &Model,
     hex_structure: &[u8],
     table: &StructureTable,
+    loaded: &[u32],
     wall: f64,
 ) {
     if let SolverError::InvertedElement { element, .. }
@@ -465,14 +472,10 @@ fn report_failure(
             .map(|s| s.key.clone())
             .unwrap_or_default();
         let conn = model.mesh().hex[*element];
-        let touching = model
-            .config()
-            .impactor
-            .as_ref()
-            .is_some_and(|i| conn.iter().any(|n| i.nodes().binary_search(n).is_ok()));
+        let touching = conn.iter().any(|n| loaded.binary_search(n).is_ok());
         println!(
-            "  stopped: {e} (structure {key}, {} the exterior) after {wall:.1} s",
-            if touching { "on" } else { "not on" }
+            "  stopped: {e} (structure {key}, {} the loaded nodes) after {wall:.1} s",
+            if touching { "touching" } else { "not touching" }
         );
     }
 }

@@ -108,8 +108,9 @@ impl PadLaw {
     /// relative kinetic energy and gives the impulse of about 30 N·s (restitution ≈ 0.2);
     /// E then sets the peak and the duration. Tuned on the default head at 6 mm: taken as
     /// one rigid body the pulse would peak at 9.4 kN (impulse 30.2 N·s); the deformable
-    /// head (scalp and skull compliance in series) gives about 7.9 kN at 3 ms, about 7 ms
-    /// above 10 % of the peak and 31 N·s (examples/free_head_impact.rs prints both). A
+    /// head (scalp and skull compliance in series) gives 7.8 kN at 2.9 ms, 7.9 ms above
+    /// 10 % of the peak (3.5 ms above half of it) and 32 N·s, restitution 0.21, over a
+    /// loaded area of 97 cm² at the peak (examples/free_head_impact.rs prints both). A
     /// plausible pad, not the one of the experiment, whose properties are not documented
     /// here.
     pub fn nahum() -> Self {
