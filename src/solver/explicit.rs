@@ -28,8 +28,13 @@
 //! step Δt_e = L_e / c_e (s), c = sqrt((K + 4G/3)/ρ) from the material, L the characteristic
 //! length ([`hex8::characteristic_length`]: V/A_max capped by the Flanagan–Belytschko
 //! eigenvalue bound; [`tet4::characteristic_length`]: the smallest altitude); Δt = safety ·
-//! min_e Δt_e unless given. The step is fixed for a run; [`Model::stable_time_step`] gives the
-//! current one of a deformed state.
+//! min_e Δt_e unless given. [`Model::stable_time_step`] gives the step of a deformed state;
+//! [`Model::update_time_step`] (between chunks of steps) lowers Δt to safety × that step
+//! when the mesh has deformed enough, and [`Model::set_time_step`] sets it. Time stays
+//! exact: each change starts a constant-Δt segment at t_seg (the time reached), and
+//! t_n = t_seg + (n − n_seg) Δt from the integer step counter ([`SolverState::time`]); the
+//! first step of a segment advances the velocities by (Δt_old + Δt)/2 (variable-step
+//! leapfrog), so momentum and the energy account stay exact.
 //!
 //! **Selective mass scaling** ([`SolverConfig::mass_scaling`], as Abaqus/Explicit variable
 //! mass scaling or LS-DYNA DT2MS < 0). With c = sqrt(M/ρ) (M = K + 4G/3) the element step
@@ -47,7 +52,7 @@
 //! **Central difference (leapfrog).** With v^{n−1/2} stored:
 //! a^n = (f^ext,n − f^int,n)/m, v^{n+1/2} = v^{n−1/2} + Δt a^n (Δt/2 on the first step, from
 //! v^0), prescribed velocities overwrite their components, u^{n+1} = u^n + Δt v^{n+1/2};
-//! t_n = t0 + n Δt from the integer counter n.
+//! t_n = t0 + n Δt from the integer counter n (per constant-Δt segment, see above).
 //!
 //! **Energies** (J). Kinetic K^{n+1/2} = ½ Σ m |v^{n+1/2}|²; internal work
 //! W_int += Δt_v v̄ · f^int,n and external work W_ext += Δt_v v̄ · (f^ext,n + r^n), v̄ the mean
@@ -363,12 +368,19 @@ impl Energies {
 /// material point states and the energy account.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SolverState {
-    /// Start time t0 (s).
+    /// Start time t0 (s) of the current constant-Δt segment (the run's start time until
+    /// [`Model::set_time_step`] changes the step).
     pub t0: f64,
     /// Time step Δt (s).
     pub dt: f64,
-    /// Completed steps n; the displacement is at t_n = t0 + n Δt.
+    /// Completed steps n; the displacement is at t_n = t0 + (n − segment_start) Δt.
     pub step: u64,
+    /// Step count at which the current constant-Δt segment began (0 for a single segment).
+    #[serde(default)]
+    pub segment_start: u64,
+    /// Time step of the previous segment (s); used on the first step of a new segment.
+    #[serde(default)]
+    pub previous_dt: f64,
     /// Nodal displacement u = x − X at t_n (m).
     pub displacement: Vec<[f64; 3]>,
     /// Nodal velocity (m/s): v^0 at t0 before the first step (set it for an initial
@@ -387,9 +399,10 @@ pub struct SolverState {
 }
 
 impl SolverState {
-    /// Time t_n = t0 + n Δt (s) of the displacement.
+    /// Time t_n = t0 + (n − segment_start) Δt (s) of the displacement: exact multiples
+    /// of Δt from the start of the current constant-Δt segment (integer counter).
     pub fn time(&self) -> f64 {
-        self.t0 + self.step as f64 * self.dt
+        self.t0 + (self.step - self.segment_start) as f64 * self.dt
     }
 }
 
@@ -902,6 +915,58 @@ impl Model {
     pub fn dt(&self) -> f64 {
         self.dt
     }
+    /// Changes the time step to `dt` (s) for the following steps (e.g. after
+    /// [`Self::stable_time_step`] of the deformed mesh fell), for this model and `state`.
+    /// Time stays exact: a new constant-Δt segment starts at t_seg = the state's current
+    /// time, and t = t_seg + k Δt with the integer k counted from there
+    /// ([`SolverState::segment_start`]); the first step of the segment advances the
+    /// velocities by (Δt_old + Δt)/2, the variable-step leapfrog, which keeps the momentum
+    /// and energy accounts exact. The material step factors (Prony) are recomputed. With
+    /// the state's own Δt it only aligns a model rebuilt for a restored snapshot. Errors
+    /// when dt is not finite and > 0 or exceeds the stable step of the current geometry
+    /// (with the scaled masses), or on a state of another model.
+    pub fn set_time_step(&mut self, dt: f64, state: &mut SolverState) -> Result<(), SolverError> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(invalid("dt", format!("{dt} s must be finite and > 0")));
+        }
+        if state.displacement.len() != self.mesh.nodes.len() {
+            return Err(invalid("state", "sizes do not match this model"));
+        }
+        let (stable, kind, element) = self.stable_time_step(&state.displacement);
+        if dt > stable {
+            return Err(SolverError::UnstableTimeStep {
+                dt,
+                stable,
+                kind,
+                element,
+            });
+        }
+        if dt != state.dt {
+            state.t0 = state.time();
+            state.previous_dt = state.dt;
+            state.segment_start = state.step;
+            state.dt = dt;
+        }
+        self.dt = dt;
+        self.step_factors = self.materials.iter().map(|m| m.step_factors(dt)).collect();
+        Ok(())
+    }
+
+    /// Recomputes the step from the deformed mesh: Δt' = min(Δt, safety ×
+    /// [`Self::stable_time_step`] at the state's displacement) and applies it with
+    /// [`Self::set_time_step`] when it is smaller; returns the step in use.
+    pub fn update_time_step(&mut self, state: &mut SolverState) -> Result<f64, SolverError> {
+        if state.displacement.len() != self.mesh.nodes.len() {
+            return Err(invalid("state", "sizes do not match this model"));
+        }
+        let (stable, _, _) = self.stable_time_step(&state.displacement);
+        let dt = self.config.safety * stable;
+        if dt < state.dt {
+            self.set_time_step(dt, state)?;
+        }
+        Ok(state.dt)
+    }
+
     /// The configuration the model was built with.
     pub fn config(&self) -> &SolverConfig {
         &self.config
@@ -1112,6 +1177,8 @@ impl Model {
             t0: self.config.t0,
             dt: self.dt,
             step: 0,
+            segment_start: 0,
+            previous_dt: 0.0,
             displacement: vec![[0.0; 3]; nn],
             velocity: vec![[0.0; 3]; nn],
             hex_points: vec![PointState::default(); self.mesh.hex.len()],
@@ -1453,7 +1520,15 @@ impl Model {
         }
         self.forces(state, scratch);
         let dt = self.dt;
-        let dtv = if state.step == 0 { 0.5 * dt } else { dt };
+        // Velocity step: Δt/2 from v^0; the mean of the two steps on the first step of a new
+        // segment (variable-step leapfrog); Δt otherwise.
+        let dtv = if state.step == 0 {
+            0.5 * dt
+        } else if state.step == state.segment_start {
+            0.5 * (state.previous_dt + dt)
+        } else {
+            dt
+        };
         // Impactor contact at t_n from u^n and the last half-step velocities.
         let contact_total = match (&self.config.impactor, &mut state.impactor) {
             (Some(imp), Some(ist)) => {
@@ -1565,7 +1640,7 @@ impl Model {
             } else {
                 (ElementKind::Tet4, i - nh)
             };
-            let time = state.t0 + f.step as f64 * self.dt;
+            let time = state.t0 + f.step.saturating_sub(state.segment_start) as f64 * self.dt;
             return Err(if f.inverted {
                 SolverError::InvertedElement {
                     kind,
