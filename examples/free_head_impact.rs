@@ -16,7 +16,8 @@
 //! `cargo run --release --example free_head_impact -- [impactor|patch] [ms=20] [h=6] [dt=0.55] [radius=15]`
 //! (`ms` simulated milliseconds, `h` element size mm, `dt` target step µs, 0 for none,
 //! `radius` patch radius mm; `pad_e=` (kPa) and `pad_c=` (s/m) override the pad's modulus and
-//! damping).
+//! damping; `retime=0` keeps the step fixed instead of lowering it, every 1 ms, to the
+//! stable step of the deformed mesh when that falls below it).
 
 use std::time::Instant;
 
@@ -88,6 +89,7 @@ fn rigid_estimate(
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut use_patch = false;
+    let mut retime = true;
     let mut pad = PadLaw::nahum();
     let (mut t_end_ms, mut h_mm, mut dt_us, mut radius_mm) = (20.0, 6.0, 0.55, 15.0);
     for a in std::env::args().skip(1) {
@@ -98,6 +100,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             Some(("h", v)) => h_mm = v.parse()?,
             Some(("dt", v)) => dt_us = v.parse()?,
             Some(("radius", v)) => radius_mm = v.parse()?,
+            Some(("retime", v)) => retime = v != "0",
             Some(("pad_e", v)) => pad.modulus = v.parse::<f64>()? * 1e3,
             Some(("pad_c", v)) => pad.damping = v.parse()?,
             _ => return Err(format!("unknown argument {a:?} (see the example's doc)").into()),
@@ -176,7 +179,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         Some(imp)
     };
     config.impactor = impactor;
-    let (model, mut state) = input.into_model(config)?;
+    let (mut model, mut state) = input.into_model(config)?;
     let mass_total: f64 = model.mass().iter().sum();
     let dt = model.dt();
     match model.mass_scaling() {
@@ -234,15 +237,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         None
     };
 
-    let steps = (t_end / dt).ceil() as u64;
     let threads = rayon::current_num_threads();
     println!(
-        "running {steps} steps of {:.4} µs to {:.3} ms on {threads} threads",
-        dt * 1e6,
-        steps as f64 * dt * 1e3
+        "running to {:.3} ms with steps of {:.4} µs on {threads} threads",
+        t_end * 1e3,
+        dt * 1e6
     );
     let mut scratch = model.scratch();
-    let chunk = ((1e-4 / dt).round() as u64).max(1); // output every ~0.1 ms
     let mut impulse = [0.0; 3]; // leapfrog impulse Σ Δt_v F(t_n) on the head
     let (mut peak, mut t_peak, mut first, mut last) = (0.0, 0.0, None::<f64>, 0.0);
     let mut at_peak = (0u32, 0.0, 0.0); // contact nodes, area m², largest penetration m
@@ -250,51 +251,53 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     let mut next_print = 0.0;
     let (mut hg_max, mut hg_max_t, mut hg_max_wint) = (0.0, 0.0, 0.0);
     let mut hg_structures = Vec::new();
-    let mut first_step = state.step == 0;
+    let mut min_stable = f64::INFINITY;
     let t_run = Instant::now();
-    let mut done = 0;
-    while done < steps {
-        let n = chunk.min(steps - done);
-        let res = if let Some(p) = &patch {
-            model.run(&mut state, &mut scratch, n, |t, f| {
-                p.apply(t, f);
-                let w = if first_step { 0.5 * dt } else { dt };
-                first_step = false;
-                let ft = p.history.value(t);
-                for c in 0..3 {
-                    impulse[c] += w * ft[c];
-                }
-            })
-        } else {
-            // Step by step to follow the contact force.
-            let mut r = Ok(());
-            for _ in 0..n {
-                let w = if state.step == 0 { 0.5 * dt } else { dt };
-                let t = state.time();
-                r = model.step(&mut state, &mut scratch);
-                if r.is_err() {
-                    break;
-                }
-                let f = state.impactor.map_or([0.0; 3], |i| i.force);
-                for c in 0..3 {
-                    impulse[c] += w * f[c];
-                }
-                let fm = norm(f);
-                history.push((t, fm));
-                if fm > 0.0 {
-                    first.get_or_insert(t);
-                    last = t;
-                }
-                if fm > peak {
-                    (peak, t_peak) = (fm, t);
-                    if let Some(i) = state.impactor {
-                        at_peak = (i.contact_nodes, i.contact_area, i.max_penetration);
-                    }
+    while state.time() < t_end - 0.5 * model.dt() {
+        let dt = model.dt();
+        let chunk = ((1e-4 / dt).round() as u64).max(1); // output every ~0.1 ms
+        let left = ((t_end - state.time()) / dt - 0.5).ceil().max(1.0) as u64;
+        let mut res = Ok(());
+        for _ in 0..chunk.min(left) {
+            // The step's velocity weight (variable-step leapfrog, see Model::step).
+            let w = if state.step == 0 {
+                0.5 * dt
+            } else if state.step == state.segment_start {
+                0.5 * (state.previous_dt + dt)
+            } else {
+                dt
+            };
+            let t = state.time();
+            if let Some(p) = &patch {
+                let fe = scratch.external_mut();
+                fe.fill([0.0; 3]);
+                p.apply(t, fe);
+            }
+            res = model.step(&mut state, &mut scratch);
+            if res.is_err() {
+                break;
+            }
+            let f = match &patch {
+                Some(p) => p.history.value(t),
+                None => state.impactor.map_or([0.0; 3], |i| i.force),
+            };
+            for c in 0..3 {
+                impulse[c] += w * f[c];
+            }
+            let fm = norm(f);
+            history.push((t, fm));
+            if fm > 0.0 {
+                first.get_or_insert(t);
+                last = t;
+            }
+            if fm > peak {
+                (peak, t_peak) = (fm, t);
+                if let Some(i) = state.impactor {
+                    at_peak = (i.contact_nodes, i.contact_area, i.max_penetration);
                 }
             }
-            r.and_then(|_| model.check(&state, &scratch))
-        };
-        if let Err(e) = res {
+        }
+        if let Err(e) = res.and_then(|_| model.check(&state, &scratch)) {
             let loaded: Vec<u32> = match (&patch, &model.config().impactor) {
                 (Some(p), _) => p.nodes.clone(),
                 (None, Some(i)) => i.nodes().to_vec(),
@@ -310,7 +313,6 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             );
             return Err(e.into());
         }
-        done += n;
         if state.energies.hourglass > hg_max {
             (hg_max, hg_max_t, hg_max_wint) = (
                 state.energies.hourglass,
@@ -324,11 +326,26 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             per.sort_by(|a, b| b.1.total_cmp(&a.1));
             hg_structures = per;
         }
-        if state.time() + 0.5 * dt >= next_print || done == steps {
+        let done = state.time() >= t_end - 0.5 * model.dt();
+        if state.time() + 0.5 * dt >= next_print || done {
             next_print += 1e-3;
             print_line(&state);
+            // The stable step of the deformed mesh; lower the step when it fell below.
+            let (stable, kind, element) = model.stable_time_step(&state.displacement);
+            min_stable = min_stable.min(stable);
+            if retime {
+                let old = model.dt();
+                let new = model.update_time_step(&mut state)?;
+                if new < old {
+                    println!(
+                        "  step lowered to {:.4} µs (deformed {kind} element {element})",
+                        new * 1e6
+                    );
+                }
+            }
         }
     }
+    let steps = state.step;
     let wall = t_run.elapsed().as_secs_f64();
     let ne = model.mesh().hex.len() as f64;
     println!(
@@ -422,6 +439,13 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             .map(|(k, e)| format!("{k} {e:.4} J"))
             .collect::<Vec<_>>()
             .join(", ")
+    );
+    println!(
+        "stable step of the deformed mesh: smallest {:.4} µs over the run (safety {} × that = {:.4} µs); step at the end {:.4} µs",
+        min_stable * 1e6,
+        model.config().safety,
+        model.config().safety * min_stable * 1e6,
+        model.dt() * 1e6
     );
     if let Some(r) = model.mass_scaling() {
         println!(
