@@ -784,7 +784,7 @@ fn run_in_pool(
             }
         });
         if let Err(e) = res {
-            stopped = Some(e.to_string());
+            stopped = Some(describe_failure(&case, &e));
             break;
         }
         step += n;
@@ -945,4 +945,27 @@ fn run_in_pool(
         .map_err(|e| ScenarioError::Internal(format!("serialising the summary: {e}")))?;
     std::fs::write(&sp, text).map_err(|e| ScenarioError::io(&sp, e))?;
     Ok(summary)
+}
+
+/// The solver's message, with the structure of the element it names.
+fn describe_failure(case: &Case, e: &crate::solver::SolverError) -> String {
+    use crate::solver::{ElementKind, SolverError};
+    let element = match e {
+        SolverError::InvertedElement { kind, element, .. }
+        | SolverError::NonFiniteElement { kind, element, .. } => Some(match kind {
+            ElementKind::Hex8 => *element,
+            _ => case.model.mesh().hex.len() + *element,
+        }),
+        _ => None,
+    };
+    match element.and_then(|g| case.mesh.structure.get(g)) {
+        Some(&id) => {
+            let key = case
+                .table
+                .by_id(id)
+                .map_or_else(|| format!("id {id}"), |s| s.key.clone());
+            format!("{e} (structure {key})")
+        }
+        None => e.to_string(),
+    }
 }
