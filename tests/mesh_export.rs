@@ -602,8 +602,9 @@ fn lsdyna_nodes_elements_parts_sets_and_linear_materials() {
     assert_eq!(seg.len() - 2, 48);
     for (l, f) in seg[2..].iter().zip(&m.exterior) {
         let ids: Vec<u32> = fields(l, 10).iter().map(|s| s.parse().unwrap()).collect();
-        assert_eq!(ids, f.nodes.map(|n| n + 1));
-        let (nrm, _) = headmodel::mesh::quad_normal_area(f.nodes.map(|i| m.nodes[i as usize]));
+        assert_eq!(ids, f.nodes.quad().unwrap().map(|n| n + 1));
+        let (nrm, _) =
+            headmodel::mesh::quad_normal_area(f.nodes.quad().unwrap().map(|i| m.nodes[i as usize]));
         assert_eq!(nrm, f.normal);
     }
     assert_eq!(sets.len(), m.node_sets.len());

@@ -59,7 +59,7 @@ fn facet_centre(m: &Mesh, nodes: [u32; 4]) -> [f64; 3] {
 fn assert_outward(m: &Mesh) {
     for f in &m.exterior {
         let c = m.element_centre(f.element as usize);
-        let fc = facet_centre(m, f.nodes);
+        let fc = facet_centre(m, f.nodes.quad().unwrap());
         let d = [fc[0] - c[0], fc[1] - c[1], fc[2] - c[2]];
         assert!(dot(d, f.normal) > 0.0, "facet {f:?} points inward");
         assert!((dot(f.normal, f.normal) - 1.0).abs() < 1e-12);
@@ -158,7 +158,7 @@ fn mirrored_and_rotated_affines_give_positive_elements_and_outward_normals() {
         for f in &m.interface(a, b).unwrap().facets {
             assert_eq!(m.structure[f.element as usize], a);
             let c = m.element_centre(f.element as usize);
-            let fc = facet_centre(&m, f.nodes);
+            let fc = facet_centre(&m, f.nodes.quad().unwrap());
             assert!(dot([fc[0] - c[0], fc[1] - c[1], fc[2] - c[2]], f.normal) > 0.0);
         }
     }
@@ -269,7 +269,9 @@ fn falx_and_tentorium_lie_on_the_compartment_planes() {
         let comp = m.compartment.as_ref().unwrap();
         assert_eq!(comp[sh.element_a as usize], 1);
         assert_eq!(comp[sh.element_b.unwrap() as usize], 2);
-        let (n, a) = headmodel::mesh::quad_normal_area(sh.nodes.map(|i| m.nodes[i as usize]));
+        let (n, a) = headmodel::mesh::quad_normal_area(
+            sh.nodes.quad().unwrap().map(|i| m.nodes[i as usize]),
+        );
         assert_eq!(n, [1.0, 0.0, 0.0]);
         assert!((a - 1e-6).abs() < 1e-18);
     }
@@ -278,7 +280,9 @@ fn falx_and_tentorium_lie_on_the_compartment_planes() {
         for n in sh.nodes {
             assert_eq!(m.nodes[n as usize][2], 2.5 * MM);
         }
-        let (n, _) = headmodel::mesh::quad_normal_area(sh.nodes.map(|i| m.nodes[i as usize]));
+        let (n, _) = headmodel::mesh::quad_normal_area(
+            sh.nodes.quad().unwrap().map(|i| m.nodes[i as usize]),
+        );
         assert_eq!(n, [0.0, 0.0, -1.0], "tentorium normal from {{1,2}} to 3");
     }
     let f = rep
@@ -333,9 +337,11 @@ fn structure_membranes_with_star_include_the_exterior() {
         if let Some(b) = sh.element_b {
             assert_eq!(m.structure[b as usize], soft);
         }
-        let (n, _) = headmodel::mesh::quad_normal_area(sh.nodes.map(|i| m.nodes[i as usize]));
+        let (n, _) = headmodel::mesh::quad_normal_area(
+            sh.nodes.quad().unwrap().map(|i| m.nodes[i as usize]),
+        );
         let c = m.element_centre(sh.element_a as usize);
-        let fc = facet_centre(&m, sh.nodes);
+        let fc = facet_centre(&m, sh.nodes.quad().unwrap());
         assert!(dot([fc[0] - c[0], fc[1] - c[1], fc[2] - c[2]], n) > 0.0);
     }
     assert_eq!(rep.membranes[0].quads, 54);

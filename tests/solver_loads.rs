@@ -108,7 +108,9 @@ fn from_mesh_maps_structures_to_one_solid_per_material_key() {
     }
     assert_eq!(input.summary.structures["skull_table"], 2 * per_layer);
     // Element → material follows the layers; the solids are the library's.
-    let Solids::Hex8(hex) = &m.solids;
+    let Solids::Hex8(hex) = &m.solids else {
+        panic!("the hex route gives hex8 solids")
+    };
     for (e, &mi) in input.mesh.hex_material.iter().enumerate() {
         let tab = table();
         let key = &tab.by_id(m.structure[e]).unwrap().key;

@@ -269,12 +269,12 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
             } else {
                 let q = &run.report.quality;
                 emit(&format!(
-                    "{} {} elements, {} nodes, {} shells; min scaled Jacobian {:.3}; {} warnings\n",
+                    "{} {} elements, {} nodes, {} shells; {}; {} warnings\n",
                     q.elements,
                     q.kind,
                     q.nodes,
                     q.shells,
-                    q.min_scaled_jacobian,
+                    q.headline(),
                     run.report.warnings.len()
                 ))?;
             }

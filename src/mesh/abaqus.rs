@@ -6,7 +6,9 @@
 //! * `*HEADING`, then `*NODE` (label = node index + 1).
 //! * `*ELEMENT, TYPE=C3D8R, ELSET=<structure key>` per structure (label = solid index + 1;
 //!   the mesh's hex8 order is Abaqus's C3D8 order) and `*ELEMENT, TYPE=M3D4R,
-//!   ELSET=<membrane key>` per membrane (label = `n_solids + q + 1`).
+//!   ELSET=<membrane key>` per membrane (label = `n_solids + q + 1`). Tet meshes: `C3D4`
+//!   (the mesh's tet4 order is C3D4's) and `M3D3` triangles; their local faces
+//!   [`super::TET4_FACES`] `0…3` are C3D4's `S1…S4`.
 //! * `*NSET` per structure (solids and membranes) and per user region.
 //! * The exterior: `*ELSET, ELSET=exterior_S1 … exterior_S6` (the solids with an exterior
 //!   face of that label) and `*SURFACE, TYPE=ELEMENT, NAME=exterior`. The mesh's local
@@ -58,7 +60,7 @@ use std::collections::BTreeMap;
 use std::io::Write;
 use std::path::Path;
 
-use super::model::{quad_normal_area, Mesh, Solids};
+use super::model::{Mesh, Solids};
 use super::MeshError;
 use crate::material::{MaterialLibrary, MaterialSpec};
 
@@ -351,12 +353,15 @@ fn write_inp_parts<W: Write>(
     solids: &[Part<'_>],
     shells: &[Part<'_>],
 ) -> std::io::Result<()> {
-    let Solids::Hex8(hexes) = &mesh.solids;
-    let ns = hexes.len();
+    let ns = mesh.solids.len();
+    let (solid_type, shell_type) = match mesh.solids {
+        Solids::Hex8(_) => ("C3D8R", "M3D4R"),
+        Solids::Tet4(_) => ("C3D4", "M3D3"),
+    };
     writeln!(w, "*HEADING")?;
     writeln!(
         w,
-        "HeadModel mesh: {} nodes, {} C3D8R, {} M3D4R; SI units (m, kg, s, N, Pa)",
+        "HeadModel mesh: {} nodes, {} {solid_type}, {} {shell_type}; SI units (m, kg, s, N, Pa)",
         mesh.nodes.len(),
         ns,
         mesh.shells.len()
@@ -366,29 +371,23 @@ fn write_inp_parts<W: Write>(
         writeln!(w, "{}, {:e}, {:e}, {:e}", i + 1, p[0], p[1], p[2])?;
     }
     for p in solids {
-        writeln!(w, "*ELEMENT, TYPE=C3D8R, ELSET={}", p.name)?;
+        writeln!(w, "*ELEMENT, TYPE={solid_type}, ELSET={}", p.name)?;
         for &e in p.ids {
-            let h = hexes[e as usize];
             write!(w, "{}", e as u64 + 1)?;
-            for n in h {
+            for &n in mesh.solids.nodes(e as usize) {
                 write!(w, ", {}", n as u64 + 1)?;
             }
             writeln!(w)?;
         }
     }
     for p in shells {
-        writeln!(w, "*ELEMENT, TYPE=M3D4R, ELSET={}", p.name)?;
+        writeln!(w, "*ELEMENT, TYPE={shell_type}, ELSET={}", p.name)?;
         for &q in p.ids {
-            let s = mesh.shells[q as usize].nodes;
-            writeln!(
-                w,
-                "{}, {}, {}, {}, {}",
-                (ns + q as usize) as u64 + 1,
-                s[0] as u64 + 1,
-                s[1] as u64 + 1,
-                s[2] as u64 + 1,
-                s[3] as u64 + 1
-            )?;
+            write!(w, "{}", (ns + q as usize) as u64 + 1)?;
+            for &n in &mesh.shells[q as usize].nodes {
+                write!(w, ", {}", n as u64 + 1)?;
+            }
+            writeln!(w)?;
         }
     }
     for s in mesh.node_sets.iter().chain(&mesh.region_node_sets) {
@@ -516,7 +515,7 @@ fn write_inp_parts<W: Write>(
             let mut split: [Vec<u32>; 3] = Default::default();
             for &q in p.ids {
                 let sh = &mesh.shells[q as usize];
-                let (n, _) = quad_normal_area(sh.nodes.map(|i| mesh.nodes[i as usize]));
+                let (n, _) = sh.nodes.normal_area(&mesh.nodes);
                 let k = (0..3)
                     .max_by(|&i, &j| n[i].abs().total_cmp(&n[j].abs()))
                     .unwrap_or(2);

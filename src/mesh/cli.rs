@@ -15,6 +15,8 @@ use crate::material::MaterialLibrary;
 pub enum MethodArg {
     /// Voxel hexahedra (Route 1).
     Hex,
+    /// Conforming tetrahedra on a BCC lattice (Route 2).
+    Tet,
 }
 
 /// Arguments of `headmodel mesh`.
@@ -185,8 +187,10 @@ pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
             reason: "is required (e.g. 4mm) unless --options gives element_size".into(),
         }));
     }
-    if let Some(MethodArg::Hex) = args.method {
-        opts.method = MeshMethod::Hex;
+    match args.method {
+        Some(MethodArg::Hex) => opts.method = MeshMethod::Hex,
+        Some(MethodArg::Tet) => opts.method = MeshMethod::Tet,
+        None => {}
     }
     for m in &args.merges {
         opts.merges.push(parse_merge(m)?);

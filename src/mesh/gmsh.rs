@@ -13,8 +13,9 @@
 //!   exactly one block; node tag = mesh node index + 1. Nodes used by no solid (none in
 //!   a mesh built by [`super::build_mesh`]) go to the first volume entity.
 //! * `$Elements`: one block per structure (hexahedra, Gmsh type 5, whose node order equals
-//!   VTK's and the mesh's [`super::HEX8_CORNERS`]) and one per membrane (quadrangles, type
-//!   3); element tag = solid index + 1, shells after the solids (`n_solids + q + 1`).
+//!   VTK's and the mesh's [`super::HEX8_CORNERS`]; or tetrahedra, type 4, VTK's order too)
+//!   and one per membrane (quadrangles, type 3, or triangles, type 2); element tag = solid
+//!   index + 1, shells after the solids (`n_solids + q + 1`).
 //!
 //! Coordinates are written in **metres** (RAS), like the VTU, with Rust's shortest
 //! round-trip exponent form (`{:e}`), so they read back bit-exactly. The writer streams
@@ -74,7 +75,10 @@ fn bbox<'a>(mesh: &Mesh, cells: impl Iterator<Item = &'a [u32]>) -> [[f64; 3]; 2
 
 /// Write `mesh` as Gmsh MSH 4.1 ASCII to `w` (see the module documentation).
 pub fn write_msh_to<W: Write>(w: &mut W, mesh: &Mesh) -> std::io::Result<()> {
-    let Solids::Hex8(hexes) = &mesh.solids;
+    let (solid_type, shell_type) = match &mesh.solids {
+        Solids::Hex8(_) => (5, 3),
+        Solids::Tet4(_) => (4, 2),
+    };
     let solids = solid_groups(mesh);
     let shells = shell_groups(mesh);
     writeln!(w, "$MeshFormat\n4.1 0 8\n$EndMeshFormat")?;
@@ -93,7 +97,7 @@ pub fn write_msh_to<W: Write>(w: &mut W, mesh: &Mesh) -> std::io::Result<()> {
             mesh,
             g.ids
                 .iter()
-                .map(|&q| &mesh.shells[q as usize].nodes as &[u32]),
+                .map(|&q| mesh.shells[q as usize].nodes.as_slice()),
         );
         writeln!(
             w,
@@ -102,7 +106,7 @@ pub fn write_msh_to<W: Write>(w: &mut W, mesh: &Mesh) -> std::io::Result<()> {
         )?;
     }
     for g in &solids {
-        let b = bbox(mesh, g.ids.iter().map(|&e| &hexes[e as usize] as &[u32]));
+        let b = bbox(mesh, g.ids.iter().map(|&e| mesh.solids.nodes(e as usize)));
         writeln!(
             w,
             "{} {:e} {:e} {:e} {:e} {:e} {:e} 1 {} 0",
@@ -118,9 +122,9 @@ pub fn write_msh_to<W: Write>(w: &mut W, mesh: &Mesh) -> std::io::Result<()> {
         group_of_structure[g.id as usize] = gi as u32;
     }
     let mut owner = vec![u32::MAX; nn];
-    for (e, h) in hexes.iter().enumerate() {
+    for e in 0..mesh.solids.len() {
         let gi = group_of_structure[mesh.structure[e] as usize];
-        for &n in h {
+        for &n in mesh.solids.nodes(e) {
             if owner[n as usize] == u32::MAX {
                 owner[n as usize] = gi;
             }
@@ -163,7 +167,7 @@ pub fn write_msh_to<W: Write>(w: &mut W, mesh: &Mesh) -> std::io::Result<()> {
     }
     writeln!(w, "$EndNodes")?;
 
-    let (ns, nq) = (hexes.len(), mesh.shells.len());
+    let (ns, nq) = (mesh.solids.len(), mesh.shells.len());
     let nelem = solids.iter().map(|g| g.ids.len()).sum::<usize>()
         + shells.iter().map(|g| g.ids.len()).sum::<usize>();
     writeln!(
@@ -174,37 +178,23 @@ pub fn write_msh_to<W: Write>(w: &mut W, mesh: &Mesh) -> std::io::Result<()> {
         ns + nq
     )?;
     for g in &solids {
-        writeln!(w, "3 {} 5 {}", g.id, g.ids.len())?;
+        writeln!(w, "3 {} {solid_type} {}", g.id, g.ids.len())?;
         for &e in g.ids {
-            let h = &hexes[e as usize];
-            writeln!(
-                w,
-                "{} {} {} {} {} {} {} {} {}",
-                e as u64 + 1,
-                h[0] as u64 + 1,
-                h[1] as u64 + 1,
-                h[2] as u64 + 1,
-                h[3] as u64 + 1,
-                h[4] as u64 + 1,
-                h[5] as u64 + 1,
-                h[6] as u64 + 1,
-                h[7] as u64 + 1
-            )?;
+            write!(w, "{}", e as u64 + 1)?;
+            for &n in mesh.solids.nodes(e as usize) {
+                write!(w, " {}", n as u64 + 1)?;
+            }
+            writeln!(w)?;
         }
     }
     for g in &shells {
-        writeln!(w, "2 {} 3 {}", g.id, g.ids.len())?;
+        writeln!(w, "2 {} {shell_type} {}", g.id, g.ids.len())?;
         for &q in g.ids {
-            let s = &mesh.shells[q as usize].nodes;
-            writeln!(
-                w,
-                "{} {} {} {} {}",
-                (ns + q as usize) as u64 + 1,
-                s[0] as u64 + 1,
-                s[1] as u64 + 1,
-                s[2] as u64 + 1,
-                s[3] as u64 + 1
-            )?;
+            write!(w, "{}", (ns + q as usize) as u64 + 1)?;
+            for &n in &mesh.shells[q as usize].nodes {
+                write!(w, " {}", n as u64 + 1)?;
+            }
+            writeln!(w)?;
         }
     }
     writeln!(w, "$EndElements")

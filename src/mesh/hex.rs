@@ -37,7 +37,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-use super::model::{quad_normal_area, Facet, InterfaceSurface, Mesh, NamedSet, Shell, Solids};
+use super::model::{FaceNodes, Facet, InterfaceSurface, Mesh, NamedSet, Shell, Solids};
 use super::model::{HEX8_CORNERS, HEX8_FACES};
 use super::quality::{MembraneSummary, MeshReport, QualitySummary, StructureFidelity};
 use super::{MeshError, MeshOptions};
@@ -109,13 +109,13 @@ pub fn estimate_memory(
 }
 
 /// A membrane rule resolved to label-id tables.
-struct Rule {
-    id: u8,
+pub(crate) struct Rule {
+    pub(crate) id: u8,
     key: String,
     kind: RuleKind,
 }
 
-enum RuleKind {
+pub(crate) enum RuleKind {
     Structures {
         in_a: [bool; 256],
         in_b: [bool; 256],
@@ -130,16 +130,16 @@ enum RuleKind {
 
 /// One side of a voxel face.
 #[derive(Clone, Copy)]
-struct Side {
-    e: u32,
-    label: u8,
-    comp: u8,
-    face: u8,
+pub(crate) struct Side {
+    pub(crate) e: u32,
+    pub(crate) label: u8,
+    pub(crate) comp: u8,
+    pub(crate) face: u8,
 }
 
 impl Rule {
     /// Which side (if any) is the rule's `a` side for the face between `s` and `o`.
-    fn a_side(&self, s: Side, o: Option<Side>) -> Option<bool> {
+    pub(crate) fn a_side(&self, s: Side, o: Option<Side>) -> Option<bool> {
         match &self.kind {
             RuleKind::Structures { in_a, in_b, star } => {
                 let other_ok = |me: u8, other: Option<u8>| match other {
@@ -192,12 +192,36 @@ fn volume_id(table: &StructureTable, key: &str, option: &str) -> Result<u8, Mesh
     Ok(s.id)
 }
 
-pub(crate) fn mesh_hex(
+/// What both routes share before building elements: merged ids, membrane rules, the
+/// memory estimate and the resampled volumes.
+pub(crate) struct Prepared {
+    /// Merge table: label id → merged id.
+    pub lut: [u8; 256],
+    /// Input voxel count per merged id.
+    pub hist_m: [usize; 256],
+    /// The membrane rules to generate.
+    pub rules: Vec<Rule>,
+    /// Warnings so far.
+    pub warnings: Vec<String>,
+    /// The memory estimate.
+    pub est: MemoryEstimate,
+    /// The merged labels at spacing h.
+    pub grid: LabelVolume,
+    /// The compartments at spacing h.
+    pub comp_grid: Option<LabelVolume>,
+    /// The resampler's report.
+    pub resample: Option<crate::image::ops::ResampleReport>,
+}
+
+/// Steps 1–3 of the module documentation (merges, checks, membranes, memory estimate by
+/// `estimate`, resampling), shared by both routes.
+pub(crate) fn prepare(
     labels: &LabelVolume,
     compartments: Option<&LabelVolume>,
     table: &StructureTable,
     opts: &MeshOptions,
-) -> Result<(Mesh, MeshReport), MeshError> {
+    estimate: fn([usize; 3], [f64; 3], usize, f64) -> MemoryEstimate,
+) -> Result<Prepared, MeshError> {
     opts.validate()?;
     let h = opts.element_size;
     if let Some(c) = compartments {
@@ -280,7 +304,7 @@ pub(crate) fn mesh_hex(
 
     // 2. Memory estimate.
     let s = labels.spacing();
-    let est = estimate_memory(labels.dims(), s, foreground, h);
+    let est = estimate(labels.dims(), s, foreground, h);
     let index_limit = u32::MAX as u64 - 1;
     let grid_nodes = (est.dims[0] + 1)
         .saturating_mul(est.dims[1] + 1)
@@ -341,24 +365,91 @@ pub(crate) fn mesh_hex(
         )));
     }
 
-    // 4. Nodes and elements.
-    let mut mesh = build_hex(&grid, comp_grid.as_ref());
+    Ok(Prepared {
+        lut,
+        hist_m,
+        rules,
+        warnings,
+        est,
+        grid,
+        comp_grid,
+        resample,
+    })
+}
 
+pub(crate) fn mesh_hex(
+    labels: &LabelVolume,
+    compartments: Option<&LabelVolume>,
+    table: &StructureTable,
+    opts: &MeshOptions,
+) -> Result<(Mesh, MeshReport), MeshError> {
+    let prep = prepare(labels, compartments, table, opts, estimate_memory)?;
+    // 4. Nodes and elements.
+    let mut mesh = build_hex(&prep.grid, prep.comp_grid.as_ref());
     // 5. Faces: exterior, interfaces, membranes.
-    let (exterior, interfaces, shells_by_rule) = faces(&grid, comp_grid.as_ref(), &mesh, &rules);
+    let (exterior, interfaces, shells_by_rule) =
+        faces(&prep.grid, prep.comp_grid.as_ref(), &mesh, &prep.rules);
     mesh.exterior = exterior;
     mesh.interfaces = interfaces;
+    // Voxel of each element (elements are in voxel order).
+    let voxel_of: Vec<usize> = prep
+        .grid
+        .data()
+        .iter()
+        .enumerate()
+        .filter(|(_, &l)| l != 0)
+        .map(|(v, _)| v)
+        .collect();
+    let report = finish(
+        &mut mesh,
+        prep,
+        shells_by_rule,
+        &voxel_of,
+        labels,
+        table,
+        opts,
+    );
+    Ok((mesh, report))
+}
+
+/// Shells, sets, user regions, material axes and the report, shared by both routes;
+/// `voxel_of[e]` is the grid voxel whose label element `e` carries.
+pub(crate) fn finish(
+    mesh: &mut Mesh,
+    prep: Prepared,
+    shells_by_rule: Vec<Vec<Shell>>,
+    voxel_of: &[usize],
+    labels: &LabelVolume,
+    table: &StructureTable,
+    opts: &MeshOptions,
+) -> MeshReport {
+    let Prepared {
+        lut,
+        hist_m,
+        rules,
+        mut warnings,
+        est,
+        grid,
+        comp_grid: _,
+        resample,
+    } = prep;
+    let h = opts.element_size;
     let mut membranes = Vec::new();
     for (rule, shells) in rules.iter().zip(shells_by_rule) {
         let area: f64 = shells
             .iter()
-            .map(|sh| quad_normal_area(sh.nodes.map(|n| mesh.nodes[n as usize])).1)
+            .map(|sh| sh.nodes.normal_area(&mesh.nodes).1)
             .sum();
         if shells.is_empty() {
             warnings.push(format!(
-                "membrane {} (id {}): no quads at h = {} mm (its interface is absent from the resampled volume)",
+                "membrane {} (id {}): no {} at h = {} mm (its interface is absent from the resampled volume)",
                 rule.key,
                 rule.id,
+                if matches!(mesh.solids, Solids::Tet4(_)) {
+                    "triangles"
+                } else {
+                    "quads"
+                },
                 h * 1e3
             ));
         }
@@ -380,7 +471,7 @@ pub(crate) fn mesh_hex(
     }
 
     // Sets.
-    build_sets(&mut mesh, table, &rules);
+    build_sets(mesh, table, &rules);
     for r in &opts.node_regions {
         let ids = mesh.nodes_in(&r.region);
         if ids.is_empty() {
@@ -393,7 +484,7 @@ pub(crate) fn mesh_hex(
     }
 
     // Material axes.
-    mesh.material_axis = material_axes(&grid, &mesh, table, &lut);
+    mesh.material_axis = material_axes(&grid, mesh, table, &lut, voxel_of);
 
     // Report.
     let mut vol_mesh = [0.0f64; 256];
@@ -453,7 +544,7 @@ pub(crate) fn mesh_hex(
         grid_dims: grid.dims(),
         memory_estimate_bytes: est.bytes,
         resample,
-        quality: QualitySummary::of(&mesh),
+        quality: QualitySummary::of(mesh),
         exterior_facets: mesh.exterior.len(),
         interface_facets: mesh.interfaces.iter().map(|s| s.facets.len()).sum(),
         structures,
@@ -461,7 +552,7 @@ pub(crate) fn mesh_hex(
         volume_tolerance: opts.volume_tolerance,
         warnings,
     };
-    Ok((mesh, report))
+    report
 }
 
 fn resolve_membranes(
@@ -656,7 +747,9 @@ type Faces = (Vec<Facet>, Vec<InterfaceSurface>, Vec<Vec<Shell>>);
 fn faces(grid: &LabelVolume, comp: Option<&LabelVolume>, mesh: &Mesh, rules: &[Rule]) -> Faces {
     let dims = grid.dims();
     let data = grid.data();
-    let Solids::Hex8(conn) = &mesh.solids;
+    let Solids::Hex8(conn) = &mesh.solids else {
+        unreachable!("faces() runs on the hex mesh it built")
+    };
     let dir_face = dir_faces(&corner_offsets(flipped(grid)));
     // Element of each voxel.
     let mut elem_of = vec![u32::MAX; data.len()];
@@ -668,8 +761,8 @@ fn faces(grid: &LabelVolume, comp: Option<&LabelVolume>, mesh: &Mesh, rules: &[R
         }
     }
     let facet = |e: u32, f: u8| {
-        let nodes = HEX8_FACES[f as usize].map(|m| conn[e as usize][m]);
-        let (normal, area) = quad_normal_area(nodes.map(|n| mesh.nodes[n as usize]));
+        let nodes = FaceNodes::Quad(HEX8_FACES[f as usize].map(|m| conn[e as usize][m]));
+        let (normal, area) = nodes.normal_area(&mesh.nodes);
         Facet {
             element: e,
             face: f,
@@ -679,7 +772,7 @@ fn faces(grid: &LabelVolume, comp: Option<&LabelVolume>, mesh: &Mesh, rules: &[R
         }
     };
     let shell = |a: Side, b: Option<Side>, id: u8| Shell {
-        nodes: HEX8_FACES[a.face as usize].map(|m| conn[a.e as usize][m]),
+        nodes: FaceNodes::Quad(HEX8_FACES[a.face as usize].map(|m| conn[a.e as usize][m])),
         structure: id,
         element_a: a.e,
         element_b: b.map(|x| x.e),
@@ -790,7 +883,7 @@ fn build_sets(mesh: &mut Mesh, table: &StructureTable, rules: &[Rule]) {
         let mut nodes: Vec<u32> = set
             .ids
             .iter()
-            .flat_map(|&s| mesh.shells[s as usize].nodes)
+            .flat_map(|&s| mesh.shells[s as usize].nodes.iter().copied())
             .collect();
         nodes.sort_unstable();
         nodes.dedup();
@@ -817,17 +910,10 @@ fn material_axes(
     mesh: &Mesh,
     table: &StructureTable,
     lut: &[u8; 256],
+    voxel_of: &[usize],
 ) -> Vec<Option<[f64; 3]>> {
     let n = mesh.solids.len();
     let mut axes: Vec<Option<[f64; 3]>> = vec![None; n];
-    // Voxel of each element (elements are in voxel order).
-    let voxel_of: Vec<usize> = grid
-        .data()
-        .iter()
-        .enumerate()
-        .filter(|(_, &l)| l != 0)
-        .map(|(v, _)| v)
-        .collect();
     let ids = |keys: &[&str]| -> [bool; 256] {
         let mut t = [false; 256];
         for k in keys {

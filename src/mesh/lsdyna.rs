@@ -4,19 +4,23 @@
 //!
 //! * `*NODE`: `NID` (8), `X Y Z` (16 each); NID = node index + 1.
 //! * `*ELEMENT_SOLID`: `EID PID N1 … N8` (8 each); EID = solid index + 1, PID = structure
-//!   id. The mesh's hex8 order (bottom face counter-clockwise, then top) is LS-DYNA's.
+//!   id. The mesh's hex8 order (bottom face counter-clockwise, then top) is LS-DYNA's; a
+//!   tet4 `n1 n2 n3 n4` is written LS-DYNA's way as `n1 n2 n3 n4 n4 n4 n4 n4`.
 //! * `*ELEMENT_SHELL`: `EID PID N1 … N4` (8 each); EID = `n_solids + q + 1`, PID =
-//!   membrane id.
+//!   membrane id; a triangle is written `n1 n2 n3 n3`.
 //! * `*PART` per structure and membrane: heading = structure key; `PID SECID MID`
 //!   (10 each). SECID 1 for all solids, `1000 + id` for each membrane; MID = 1-based index
 //!   of the material key among the used keys (sorted).
-//! * `*SECTION_SOLID` 1: ELFORM 1 (constant-stress hexahedron, the analogue of C3D8R).
+//! * `*SECTION_SOLID` 1: ELFORM 1 (constant-stress hexahedron, the analogue of C3D8R) on
+//!   hex meshes, ELFORM 13 (1-point tetrahedron with nodal pressures, the analogue of the
+//!   solver's average-nodal-pressure tet4) on tet meshes.
 //! * `*SECTION_SHELL` per membrane: ELFORM 5 (Belytschko–Tsay membrane), T1…T4 = the
 //!   library's membrane thickness.
 //! * `*SET_NODE_LIST_TITLE` per structure node set and user region (title = name, SID =
 //!   1-based set index), eight node ids a card.
 //! * `*SET_SEGMENT_TITLE` `exterior` (SID 1): one segment per exterior facet, nodes
-//!   counter-clockwise seen from outside (right-hand normal outward).
+//!   counter-clockwise seen from outside (right-hand normal outward); a triangle repeats
+//!   its third node.
 //! * Materials: **only the linear elastic ones are exported** (`*MAT_ELASTIC`: MID, RO,
 //!   E, PR). Ogden, neo-Hookean, transversely isotropic, ideal gas and membrane materials
 //!   are NOT exported: their conventions differ from the library's Abaqus forms (LS-DYNA's
@@ -118,8 +122,11 @@ fn write_k_body<W: Write>(
     mids: &BTreeMap<&str, usize>,
     specs: &[(&str, &MaterialSpec)],
 ) -> std::io::Result<()> {
-    let Solids::Hex8(hexes) = &mesh.solids;
-    let ns = hexes.len();
+    let ns = mesh.solids.len();
+    let elform = match mesh.solids {
+        Solids::Hex8(_) => 1,
+        Solids::Tet4(_) => 13,
+    };
     writeln!(w, "*KEYWORD")?;
     writeln!(w, "$ HeadModel mesh; SI units (m, kg, s, N, Pa)")?;
     writeln!(
@@ -147,7 +154,9 @@ fn write_k_body<W: Write>(
     for p in solids {
         for &e in p.ids {
             write!(w, "{:>8}{:>8}", e as u64 + 1, p.id)?;
-            for n in hexes[e as usize] {
+            let nodes = mesh.solids.nodes(e as usize);
+            for k in 0..8 {
+                let n = nodes[k.min(nodes.len() - 1)];
                 write!(w, "{:>8}", n as u64 + 1)?;
             }
             writeln!(w)?;
@@ -158,7 +167,9 @@ fn write_k_body<W: Write>(
         for (p, _) in shells {
             for &q in p.ids {
                 write!(w, "{:>8}{:>8}", (ns + q as usize) as u64 + 1, p.id)?;
-                for n in mesh.shells[q as usize].nodes {
+                let nodes = &mesh.shells[q as usize].nodes;
+                for k in 0..4 {
+                    let n = nodes[k.min(nodes.len() - 1)];
                     write!(w, "{:>8}", n as u64 + 1)?;
                 }
                 writeln!(w)?;
@@ -179,7 +190,7 @@ fn write_k_body<W: Write>(
             mids[p.material]
         )?;
     }
-    writeln!(w, "*SECTION_SOLID\n{:>10}{:>10}", 1, 1)?;
+    writeln!(w, "*SECTION_SOLID\n{:>10}{:>10}", 1, elform)?;
     for (p, t) in shells {
         writeln!(w, "*SECTION_SHELL\n{:>10}{:>10}", 1000 + p.id as u32, 5)?;
         let tt = real(*t, 10);
@@ -224,7 +235,8 @@ fn write_k_body<W: Write>(
     if !mesh.exterior.is_empty() {
         writeln!(w, "*SET_SEGMENT_TITLE\nexterior\n{:>10}", 1)?;
         for f in &mesh.exterior {
-            for n in f.nodes {
+            for k in 0..4 {
+                let n = f.nodes[k.min(f.nodes.len() - 1)];
                 write!(w, "{:>10}", n as u64 + 1)?;
             }
             writeln!(w)?;

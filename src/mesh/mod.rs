@@ -1,10 +1,16 @@
-//! Meshing the label volume: the mesh data model and Route 1, voxel hexahedra (paper
+//! Meshing the label volume: the mesh data model, Route 1 (voxel hexahedra) and Route 2
+//! (conforming tetrahedra on a BCC lattice; see the `tet` module source doc) (paper
 //! §2.1.4–2.1.5, issue 3).
 //!
 //! [`build_mesh`] takes a label volume (ids of the [`StructureTable`]), an optional
 //! compartment volume on the same grid and [`MeshOptions`], and returns a [`Mesh`] with
 //!
-//! * hex8 solids at element size `h` on the label volume resampled to spacing `h`
+//! * Route 2 ([`MeshMethod::Tet`]): tet4 solids on a body-centred-cubic lattice of spacing
+//!   `h` over the same resampled volume, each labelled by the voxel holding its centroid,
+//!   interface and exterior nodes moved toward the smooth interfaces only while every
+//!   element keeps the [`TetOptions`] quality bounds (minimum dihedral angle, in-out
+//!   ratio); triangle facets and shells; the rest as below.
+//! * Route 1: hex8 solids at element size `h` on the label volume resampled to spacing `h`
 //!   (label-aware, [`resample_labels`](crate::image::ops::resample_labels) with
 //!   `preserve_thin`), one element per foreground voxel, nodes shared (conforming by
 //!   construction);
@@ -28,6 +34,7 @@ pub mod lsdyna;
 pub mod model;
 pub mod options;
 pub mod quality;
+mod tet;
 pub mod vtu;
 
 pub use abaqus::write_inp;
@@ -35,16 +42,19 @@ pub use gmsh::write_msh;
 pub use hex::{estimate_memory, MemoryEstimate};
 pub use lsdyna::write_k;
 pub use model::{
-    hex8_volume, quad_normal_area, Facet, InterfaceSurface, Mesh, NamedSet, Shell, Solids,
-    HEX8_CORNERS, HEX8_FACES,
+    hex8_volume, quad_normal_area, tet4_volume, tri_normal_area, FaceNodes, Facet,
+    InterfaceSurface, Mesh, NamedSet, Shell, Solids, HEX8_CORNERS, HEX8_FACES, TET4_EDGES,
+    TET4_FACES,
 };
 pub use options::{
-    Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, DEFAULT_MAX_MEMORY_BYTES,
+    Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, TetOptions, DEFAULT_MAX_MEMORY_BYTES,
 };
 pub use quality::{
-    hex8_edge_aspect_ratio, hex8_scaled_jacobian, scaled_jacobians, MembraneSummary, MeshReport,
-    QualitySummary, StructureFidelity,
+    hex8_edge_aspect_ratio, hex8_scaled_jacobian, scaled_jacobians, tet4_dihedral_cosines,
+    tet4_in_out_ratio, tet4_quality, tet4_scaled_jacobian, tet_qualities, MembraneSummary,
+    MeshReport, QualitySummary, StructureFidelity, TetQuality, TetSummary,
 };
+pub use tet::{estimate_memory_tet, BCC_NODE_DEGREE, LATTICE_SHIFT};
 pub use vtu::write_vtu;
 
 use crate::anatomy::StructureTable;
@@ -135,5 +145,6 @@ pub fn build_mesh(
 ) -> Result<(Mesh, MeshReport), MeshError> {
     match options.method {
         MeshMethod::Hex => hex::mesh_hex(labels, compartments, table, options),
+        MeshMethod::Tet => tet::mesh_tet(labels, compartments, table, options),
     }
 }

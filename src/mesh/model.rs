@@ -1,6 +1,14 @@
 //! The mesh data model: nodes, solid elements, shells, sets, surfaces and material axes.
 //!
-//! Node coordinates are in metres (RAS). Hex8 connectivity follows the VTK
+//! Node coordinates are in metres (RAS). Two solid kinds exist, one per mesh: hex8
+//! (Route 1) and tet4 (Route 2); facets and shells are triangles or quadrilaterals
+//! ([`FaceNodes`]).
+//!
+//! Tet4 connectivity follows VTK `VTK_TETRA` / Abaqus C3D4: positive volume
+//! `V = (x₁−x₀)·((x₂−x₀)×(x₃−x₀))/6 > 0` (nodes 0, 1, 2 counter-clockwise seen from node
+//! 3); its local faces are Abaqus's S1…S4 minus one, outward: see [`TET4_FACES`].
+//!
+//! Hex8 connectivity follows the VTK
 //! `VTK_HEXAHEDRON` / Abaqus C3D8 order: nodes 0–3 the bottom face counter-clockwise seen
 //! from above (`+ζ`), nodes 4–7 the top face above them, so the reference-cube corners are
 //!
@@ -66,11 +74,150 @@ pub const HEX8_EDGES: [[usize; 2]; 12] = [
     [3, 7],
 ];
 
+/// Local faces of a tet4 (Abaqus C3D4 S1…S4 = index 0…3: S1 = 1-2-3, S2 = 1-4-2,
+/// S3 = 2-4-3, S4 = 3-4-1), nodes ordered so that the right-hand normal points outward.
+pub const TET4_FACES: [[usize; 3]; 4] = [[0, 2, 1], [0, 1, 3], [1, 2, 3], [0, 3, 2]];
+
+/// The 6 edges of a tet4 as node pairs.
+pub const TET4_EDGES: [[usize; 2]; 6] = [[0, 1], [0, 2], [0, 3], [1, 2], [1, 3], [2, 3]];
+
 /// Solid elements, tagged by kind (one kind per mesh).
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub enum Solids {
     /// Trilinear hexahedra, node order of [`HEX8_CORNERS`].
     Hex8(Vec<[u32; 8]>),
+    /// Linear tetrahedra, VTK / Abaqus C3D4 order (positive volume, see the module doc).
+    Tet4(Vec<[u32; 4]>),
+}
+
+/// The nodes of a facet or shell: a triangle (tet meshes) or a quadrilateral (hex
+/// meshes), ordered counter-clockwise seen from the side its normal points to.
+/// Serialized as a plain array of 3 or 4 node indices.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
+#[serde(untagged)]
+pub enum FaceNodes {
+    /// Three nodes.
+    Tri([u32; 3]),
+    /// Four nodes.
+    Quad([u32; 4]),
+}
+
+impl FaceNodes {
+    /// The node indices.
+    pub fn as_slice(&self) -> &[u32] {
+        match self {
+            FaceNodes::Tri(n) => n,
+            FaceNodes::Quad(n) => n,
+        }
+    }
+
+    /// Number of nodes (3 or 4).
+    pub fn len(&self) -> usize {
+        self.as_slice().len()
+    }
+
+    /// Always false (a face has 3 or 4 nodes).
+    pub fn is_empty(&self) -> bool {
+        false
+    }
+
+    /// Unit normal and area (m²) of the face with node coordinates `nodes` (m): for a
+    /// triangle `c = (p₁−p₀)×(p₂−p₀)`, `n = c/|c|`, `A = |c|/2`; for a quad see
+    /// [`quad_normal_area`]. A degenerate face gives a zero normal and area.
+    pub fn normal_area(&self, nodes: &[[f64; 3]]) -> ([f64; 3], f64) {
+        match self {
+            FaceNodes::Tri(n) => tri_normal_area(n.map(|i| nodes[i as usize])),
+            FaceNodes::Quad(n) => quad_normal_area(n.map(|i| nodes[i as usize])),
+        }
+    }
+
+    /// The four nodes of a quad, `None` for a triangle.
+    pub fn quad(&self) -> Option<[u32; 4]> {
+        match self {
+            FaceNodes::Quad(n) => Some(*n),
+            FaceNodes::Tri(_) => None,
+        }
+    }
+
+    /// The three nodes of a triangle, `None` for a quad.
+    pub fn tri(&self) -> Option<[u32; 3]> {
+        match self {
+            FaceNodes::Tri(n) => Some(*n),
+            FaceNodes::Quad(_) => None,
+        }
+    }
+
+    /// Mean of the face's node coordinates (m).
+    pub fn centre(&self, nodes: &[[f64; 3]]) -> [f64; 3] {
+        let s = self.as_slice();
+        let mut c = [0.0; 3];
+        for &i in s {
+            for (ca, xa) in c.iter_mut().zip(nodes[i as usize]) {
+                *ca += xa;
+            }
+        }
+        c.map(|x| x / s.len() as f64)
+    }
+}
+
+impl std::ops::Deref for FaceNodes {
+    type Target = [u32];
+    fn deref(&self) -> &[u32] {
+        self.as_slice()
+    }
+}
+
+impl<'a> IntoIterator for &'a FaceNodes {
+    type Item = &'a u32;
+    type IntoIter = std::slice::Iter<'a, u32>;
+    fn into_iter(self) -> Self::IntoIter {
+        self.as_slice().iter()
+    }
+}
+
+/// By-value iterator over the nodes of a [`FaceNodes`].
+#[derive(Clone, Debug)]
+pub struct FaceNodesIter {
+    nodes: FaceNodes,
+    next: usize,
+}
+
+impl Iterator for FaceNodesIter {
+    type Item = u32;
+    fn next(&mut self) -> Option<u32> {
+        let n = self.nodes.as_slice().get(self.next).copied();
+        self.next += 1;
+        n
+    }
+}
+
+impl IntoIterator for FaceNodes {
+    type Item = u32;
+    type IntoIter = FaceNodesIter;
+    fn into_iter(self) -> FaceNodesIter {
+        FaceNodesIter {
+            nodes: self,
+            next: 0,
+        }
+    }
+}
+
+impl PartialEq<[u32; 4]> for FaceNodes {
+    fn eq(&self, other: &[u32; 4]) -> bool {
+        matches!(self, FaceNodes::Quad(n) if n == other)
+    }
+}
+
+impl PartialEq<FaceNodes> for [u32; 4] {
+    fn eq(&self, other: &FaceNodes) -> bool {
+        other == self
+    }
+}
+
+impl PartialEq<[u32; 3]> for FaceNodes {
+    fn eq(&self, other: &[u32; 3]) -> bool {
+        matches!(self, FaceNodes::Tri(n) if n == other)
+    }
 }
 
 impl Solids {
@@ -78,6 +225,7 @@ impl Solids {
     pub fn len(&self) -> usize {
         match self {
             Solids::Hex8(v) => v.len(),
+            Solids::Tet4(v) => v.len(),
         }
     }
 
@@ -86,10 +234,11 @@ impl Solids {
         self.len() == 0
     }
 
-    /// The element kind's name (`"hex8"`).
+    /// The element kind's name (`"hex8"` or `"tet4"`).
     pub fn kind(&self) -> &'static str {
         match self {
             Solids::Hex8(_) => "hex8",
+            Solids::Tet4(_) => "tet4",
         }
     }
 
@@ -97,6 +246,7 @@ impl Solids {
     pub fn nodes(&self, e: usize) -> &[u32] {
         match self {
             Solids::Hex8(v) => &v[e],
+            Solids::Tet4(v) => &v[e],
         }
     }
 }
@@ -106,10 +256,10 @@ impl Solids {
 pub struct Facet {
     /// The solid element the face belongs to.
     pub element: u32,
-    /// Its local face (see [`HEX8_FACES`]; Abaqus face `S{face+1}`).
+    /// Its local face (see [`HEX8_FACES`] and [`TET4_FACES`]; Abaqus face `S{face+1}`).
     pub face: u8,
     /// The face's nodes, counter-clockwise seen from outside the element.
-    pub nodes: [u32; 4],
+    pub nodes: FaceNodes,
     /// Unit normal pointing out of `element`.
     pub normal: [f64; 3],
     /// Area, m².
@@ -128,12 +278,13 @@ pub struct InterfaceSurface {
     pub facets: Vec<Facet>,
 }
 
-/// A quadrilateral membrane (shell) element sharing the solid nodes.
+/// A membrane (shell) element sharing the solid nodes: a quadrilateral on hex meshes, a
+/// triangle on tet meshes.
 #[derive(Clone, Debug, PartialEq, Serialize)]
 pub struct Shell {
     /// Nodes, ordered so that the right-hand normal points from `element_a` to the other
     /// side.
-    pub nodes: [u32; 4],
+    pub nodes: FaceNodes,
     /// The membrane's structure id.
     pub structure: u8,
     /// The solid element on the rule's `a` side.
@@ -223,10 +374,17 @@ impl Mesh {
         std::array::from_fn(|c| self.nodes[n[c] as usize])
     }
 
-    /// Volume of solid element `e`, m³ (see [`hex8_volume`]).
+    /// The corner coordinates of tet4 element `e` (of a [`Solids::Tet4`] mesh).
+    pub fn tet_corners(&self, e: usize) -> [[f64; 3]; 4] {
+        let n = self.solids.nodes(e);
+        std::array::from_fn(|c| self.nodes[n[c] as usize])
+    }
+
+    /// Volume of solid element `e`, m³ (see [`hex8_volume`], [`tet4_volume`]).
     pub fn element_volume(&self, e: usize) -> f64 {
         match &self.solids {
             Solids::Hex8(_) => hex8_volume(&self.hex_corners(e)),
+            Solids::Tet4(_) => tet4_volume(&self.tet_corners(e)),
         }
     }
 
@@ -282,6 +440,12 @@ pub fn hex8_volume(x: &[[f64; 3]; 8]) -> f64 {
     v
 }
 
+/// Signed volume (m³) of the tetrahedron `x`: `V = (x₁−x₀)·((x₂−x₀)×(x₃−x₀)) / 6`,
+/// positive in the C3D4 order, negative for an inverted element.
+pub fn tet4_volume(x: &[[f64; 3]; 4]) -> f64 {
+    det3(sub(x[1], x[0]), sub(x[2], x[0]), sub(x[3], x[0])) / 6.0
+}
+
 /// `det` of the 3×3 matrix with rows `a`, `b`, `c` (= `a · (b × c)`).
 #[inline]
 pub(crate) fn det3(a: [f64; 3], b: [f64; 3], c: [f64; 3]) -> f64 {
@@ -303,9 +467,59 @@ pub fn quad_normal_area(p: [[f64; 3]; 4]) -> ([f64; 3], f64) {
     (c.map(|x| x / m), 0.5 * m)
 }
 
+/// Unit normal and area of the triangle `p0 p1 p2` (counter-clockwise seen from the
+/// normal's side): `c = (p₁ − p₀) × (p₂ − p₀)`, `n = c/|c|`, `A = |c|/2`.
+pub fn tri_normal_area(p: [[f64; 3]; 3]) -> ([f64; 3], f64) {
+    let c = cross(sub(p[1], p[0]), sub(p[2], p[0]));
+    let m = norm(c);
+    if m == 0.0 {
+        return ([0.0; 3], 0.0);
+    }
+    (c.map(|x| x / m), 0.5 * m)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn tet_faces_point_outward_and_volume() {
+        let x = [
+            [0.0, 0.0, 0.0],
+            [1.0, 0.0, 0.0],
+            [0.0, 1.0, 0.0],
+            [0.0, 0.0, 1.0],
+        ];
+        assert!((tet4_volume(&x) - 1.0 / 6.0).abs() < 1e-15);
+        let mut y = x;
+        y.swap(1, 2);
+        assert!((tet4_volume(&y) + 1.0 / 6.0).abs() < 1e-15);
+        let r = 1.0 / 3f64.sqrt();
+        let expect = [
+            [0.0, 0.0, -1.0],
+            [0.0, -1.0, 0.0],
+            [r, r, r],
+            [-1.0, 0.0, 0.0],
+        ];
+        let areas = [0.5, 0.5, 0.75f64.sqrt(), 0.5];
+        for (f, nodes) in TET4_FACES.iter().enumerate() {
+            let (n, a) = tri_normal_area(nodes.map(|i| x[i]));
+            for k in 0..3 {
+                assert!((n[k] - expect[f][k]).abs() < 1e-15, "face {f}");
+            }
+            assert!((a - areas[f]).abs() < 1e-15);
+            let fnodes = FaceNodes::Tri(nodes.map(|i| i as u32));
+            assert_eq!(fnodes.len(), 3);
+            assert_eq!(fnodes.normal_area(&x), (n, a));
+        }
+        let q = FaceNodes::Quad([0, 1, 2, 3]);
+        assert!(q == [0, 1, 2, 3] && [0, 1, 2, 3] == q && q != [0, 1, 2, 4]);
+        assert_eq!(serde_json::to_string(&q).unwrap(), "[0,1,2,3]");
+        assert_eq!(
+            FaceNodes::Tri([0, 1, 2]).centre(&x),
+            [1.0 / 3.0, 1.0 / 3.0, 0.0]
+        );
+    }
 
     fn cube(s: f64) -> [[f64; 3]; 8] {
         HEX8_CORNERS.map(|c| c.map(|x| x as f64 * s))

@@ -17,6 +17,80 @@ pub enum MeshMethod {
     /// to spacing `h` (paper §2.1.4, the structured mesh).
     #[default]
     Hex,
+    /// Route 2: conforming multi-material tetrahedra (tet4) on a body-centred-cubic
+    /// lattice of spacing `h`, interface nodes snapped to the smooth interfaces under
+    /// quality bounds ([`TetOptions`]).
+    Tet,
+}
+
+/// Options of the tet route ([`MeshMethod::Tet`]).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct TetOptions {
+    /// Smallest dihedral angle (degrees, in (0, 60)) any node move must keep on every
+    /// element it touches (and largest = 180° minus it). Default 15°.
+    pub min_dihedral_deg: f64,
+    /// Smallest in-out aspect ratio `3 r_in / R_circ` (in (0, 0.94)) any node move must
+    /// keep. Default 0.2.
+    pub min_in_out_ratio: f64,
+    /// Passes of interface snapping (0 = staircase surfaces of lattice faces). Default 3.
+    pub snap_passes: usize,
+    /// Largest distance (as a fraction of `h`, in (0, 1]) between a node's lattice
+    /// position and its interface point for the node to be snapped; farther nodes stay
+    /// (so layers one element thick keep their thickness). Default 0.4.
+    pub snap_distance: f64,
+    /// Passes of interior smoothing after snapping. Default 2.
+    pub smooth_passes: usize,
+}
+
+impl Default for TetOptions {
+    fn default() -> Self {
+        Self {
+            min_dihedral_deg: 15.0,
+            min_in_out_ratio: 0.2,
+            snap_passes: 3,
+            snap_distance: 0.4,
+            smooth_passes: 2,
+        }
+    }
+}
+
+impl TetOptions {
+    /// An error naming the field unless the bounds are in range (the BCC elements, 60°
+    /// and √0.9 = 0.9487, must satisfy them) and the pass counts are at most 100.
+    pub fn validate(&self) -> Result<(), MeshError> {
+        let bad = |name: &str, reason: String| MeshError::InvalidOption {
+            name: format!("tet.{name}"),
+            reason,
+        };
+        let d = self.min_dihedral_deg;
+        if !(d.is_finite() && d > 0.0 && d < 60.0) {
+            return Err(bad(
+                "min_dihedral_deg",
+                format!("must be in (0, 60) degrees, got {d}"),
+            ));
+        }
+        let r = self.min_in_out_ratio;
+        if !(r.is_finite() && r > 0.0 && r < 0.94) {
+            return Err(bad(
+                "min_in_out_ratio",
+                format!("must be in (0, 0.94), got {r}"),
+            ));
+        }
+        let a = self.snap_distance;
+        if !(a.is_finite() && a > 0.0 && a <= 1.0) {
+            return Err(bad("snap_distance", format!("must be in (0, 1], got {a}")));
+        }
+        for (n, v) in [
+            ("snap_passes", self.snap_passes),
+            ("smooth_passes", self.smooth_passes),
+        ] {
+            if v > 100 {
+                return Err(bad(n, format!("must be at most 100, got {v}")));
+            }
+        }
+        Ok(())
+    }
 }
 
 /// Merge structures before meshing: every label in `from` becomes `to` (e.g. grey and
@@ -139,6 +213,9 @@ pub struct MeshOptions {
     /// User node sets (spheres, boxes).
     #[serde(default)]
     pub node_regions: Vec<NamedRegion>,
+    /// Options of the tet route (ignored by the hex route).
+    #[serde(default)]
+    pub tet: TetOptions,
 }
 
 fn default_tolerance() -> f64 {
@@ -166,6 +243,7 @@ impl MeshOptions {
             preserve_thin: true,
             max_memory_bytes: default_max_memory(),
             node_regions: Vec::new(),
+            tet: TetOptions::default(),
         }
     }
 
@@ -202,6 +280,7 @@ impl MeshOptions {
                 });
             }
         }
+        self.tet.validate()?;
         let mut names = std::collections::HashSet::new();
         for r in &self.node_regions {
             if r.name.is_empty() || !names.insert(r.name.as_str()) {
@@ -238,9 +317,31 @@ mod tests {
         let e = MeshOptions::from_json(r#"{"element_size": 0.004, "colour": 1}"#, "opts.json")
             .unwrap_err();
         assert!(e.to_string().contains("colour"), "{e}");
-        let e =
-            MeshOptions::from_json(r#"{"element_size": 0.004, "method": "tet"}"#, "o").unwrap_err();
-        assert!(e.to_string().contains("tet"), "{e}");
+        let e = MeshOptions::from_json(r#"{"element_size": 0.004, "method": "delaunay"}"#, "o")
+            .unwrap_err();
+        assert!(e.to_string().contains("delaunay"), "{e}");
+        let o = MeshOptions::from_json(
+            r#"{"element_size": 0.004, "method": "tet", "tet": {"min_dihedral_deg": 12}}"#,
+            "o",
+        )
+        .unwrap();
+        assert_eq!(o.method, MeshMethod::Tet);
+        assert_eq!(o.tet.min_dihedral_deg, 12.0);
+        assert_eq!(o.tet.min_in_out_ratio, 0.2);
+        let mut o = MeshOptions::with_element_size(0.004);
+        o.tet.min_dihedral_deg = 61.0;
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("tet.min_dihedral_deg"));
+        o.tet.min_dihedral_deg = 10.0;
+        o.tet.min_in_out_ratio = 0.0;
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("tet.min_in_out_ratio"));
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! VTK XML unstructured-grid export (`.vtu`) for ParaView and meshio.
 //!
 //! One file holds the solids and the membrane shells (`VTK_HEXAHEDRON` = 12 and
-//! `VTK_QUAD` = 9 cells; solids first, then shells, in mesh order), so ParaView shows them
+//! `VTK_QUAD` = 9 cells on hex meshes, `VTK_TETRA` = 10 and `VTK_TRIANGLE` = 5 on tet
+//! meshes; solids first, then shells, in mesh order), so ParaView shows them
 //! together and a `Threshold` on `kind` separates them. Data arrays are inline binary
 //! (`format="binary"`: base64 of a `UInt64` byte count followed by the little-endian
 //! values, `header_type="UInt64"`), which keeps a 2 mm head near 50 MB.
@@ -13,14 +14,16 @@
 //! | `kind`            | UInt8     | 0                            | 1                         |
 //! | `structure`       | UInt8     | structure id                 | membrane id               |
 //! | `compartment`     | UInt8     | compartment id (only written when the mesh has them) | that of `element_a` |
-//! | `scaled_jacobian` | Float64   | scaled Jacobian              | NaN (not defined)         |
+//! | `scaled_jacobian` | Float64   | scaled Jacobian (hex8 only)  | NaN (not defined)         |
+//! | `in_out_ratio`    | Float64   | `3 r_in/R_circ` (tet4 only)  | NaN                       |
+//! | `min_dihedral`    | Float64   | min dihedral, deg (tet4 only)| NaN                       |
 //! | `material_axis`   | Float64×3 | axis 3 of TI parts, else 0   | 0                         |
 
 use std::io::Write;
 use std::path::Path;
 
 use super::model::{Mesh, Solids};
-use super::quality::scaled_jacobians;
+use super::quality::{scaled_jacobians, tet_qualities};
 use super::MeshError;
 
 const B64: &[u8; 64] = b"ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
@@ -78,8 +81,11 @@ fn i64s(v: impl Iterator<Item = i64>) -> Vec<u8> {
 
 /// The VTU document of `mesh` (see the module documentation for the layout).
 pub fn vtu_string(mesh: &Mesh) -> String {
-    let Solids::Hex8(hexes) = &mesh.solids;
-    let (ns, nq) = (hexes.len(), mesh.shells.len());
+    let (ns, nq) = (mesh.solids.len(), mesh.shells.len());
+    let (solid_type, shell_type) = match &mesh.solids {
+        Solids::Hex8(_) => (12u8, 9u8),
+        Solids::Tet4(_) => (10u8, 5u8),
+    };
     let mut out = String::new();
     out.push_str(
         "<?xml version=\"1.0\"?>\n<VTKFile type=\"UnstructuredGrid\" version=\"1.0\" byte_order=\"LittleEndian\" header_type=\"UInt64\">\n  <UnstructuredGrid>\n",
@@ -97,21 +103,24 @@ pub fn vtu_string(mesh: &Mesh) -> String {
         &f64s(mesh.nodes.iter().flat_map(|p| p.iter().copied())),
     );
     out.push_str("      </Points>\n      <Cells>\n");
-    let conn = hexes
-        .iter()
-        .flat_map(|h| h.iter().map(|&n| n as i64))
+    let conn = (0..ns)
+        .flat_map(|e| mesh.solids.nodes(e).iter().map(|&n| n as i64))
         .chain(
             mesh.shells
                 .iter()
                 .flat_map(|s| s.nodes.iter().map(|&n| n as i64)),
         );
     array(&mut out, "Int64", "connectivity", 1, &i64s(conn));
-    let offsets = (1..=ns as i64)
-        .map(|e| 8 * e)
-        .chain((1..=nq as i64).map(|q| 8 * ns as i64 + 4 * q));
+    let offsets = (0..ns)
+        .map(|e| mesh.solids.nodes(e).len() as i64)
+        .chain(mesh.shells.iter().map(|s| s.nodes.len() as i64))
+        .scan(0i64, |acc, n| {
+            *acc += n;
+            Some(*acc)
+        });
     array(&mut out, "Int64", "offsets", 1, &i64s(offsets));
-    let types: Vec<u8> = std::iter::repeat_n(12u8, ns)
-        .chain(std::iter::repeat_n(9u8, nq))
+    let types: Vec<u8> = std::iter::repeat_n(solid_type, ns)
+        .chain(std::iter::repeat_n(shell_type, nq))
         .collect();
     array(&mut out, "UInt8", "types", 1, &types);
     out.push_str("      </Cells>\n      <CellData Scalars=\"structure\">\n");
@@ -134,10 +143,24 @@ pub fn vtu_string(mesh: &Mesh) -> String {
             .collect();
         array(&mut out, "UInt8", "compartment", 1, &comp);
     }
-    let sj = scaled_jacobians(mesh)
-        .into_iter()
-        .chain(std::iter::repeat_n(f64::NAN, nq));
-    array(&mut out, "Float64", "scaled_jacobian", 1, &f64s(sj));
+    if let Solids::Tet4(_) = mesh.solids {
+        let q = tet_qualities(mesh);
+        let r = q
+            .iter()
+            .map(|q| q.in_out_ratio)
+            .chain(std::iter::repeat_n(f64::NAN, nq));
+        array(&mut out, "Float64", "in_out_ratio", 1, &f64s(r));
+        let d = q
+            .iter()
+            .map(|q| q.min_dihedral_deg)
+            .chain(std::iter::repeat_n(f64::NAN, nq));
+        array(&mut out, "Float64", "min_dihedral", 1, &f64s(d));
+    } else {
+        let sj = scaled_jacobians(mesh)
+            .into_iter()
+            .chain(std::iter::repeat_n(f64::NAN, nq));
+        array(&mut out, "Float64", "scaled_jacobian", 1, &f64s(sj));
+    }
     let axes = mesh
         .material_axis
         .iter()

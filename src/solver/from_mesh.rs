@@ -4,13 +4,16 @@
 //! the key in the [`MaterialLibrary`] ([`MaterialLibrary::material_for_structure`]: key →
 //! material key and built material). One [`Solid`] is kept per *material key* used (so the
 //! skull tables of several structures sharing a key share one entry), in order of first
-//! use by ascending element index; each hexahedron gets the index of its material. Node
+//! use by ascending element index; each solid element gets the index of its material. Node
 //! coordinates and connectivity are copied unchanged (same node and element numbering, so
-//! the mesher's facets, sets and node indices stay valid for the solver).
+//! the mesher's facets, sets and node indices stay valid for the solver): a hex8 mesh
+//! fills the solver's `hex`/`hex_material`, a tet4 mesh its `tet`/`tet_material` (C3D4
+//! order in both).
 //!
 //! Transversely isotropic materials read their local axis 3 from the material point state:
 //! those elements get `PointState::with_axis(material_axis[e])` as their initial state
-//! ([`SolverInput::hex_points`], put into the state by [`SolverInput::into_model`]); an
+//! ([`SolverInput::hex_points`] or [`SolverInput::tet_points`], put into the state by
+//! [`SolverInput::into_model`]); an
 //! element of such a material without an axis is an error. Membrane shells are not
 //! converted (the solver has no shell element yet): they are counted per membrane
 //! structure in [`ConversionSummary::skipped_shells`]. A solid element whose structure maps
@@ -29,8 +32,8 @@ use crate::mesh;
 /// What the conversion did, per material and per skipped membrane.
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct ConversionSummary {
-    /// Per material index: (material key, number of hexahedra, reference volume m³ as the
-    /// sum of the elements' trilinear volumes).
+    /// Per material index: (material key, number of solid elements, reference volume m³ as
+    /// the sum of the element volumes).
     pub materials: Vec<(String, usize, f64)>,
     /// Per structure key: number of solid elements.
     pub structures: BTreeMap<String, usize>,
@@ -59,8 +62,11 @@ pub struct SolverInput {
     /// Material key of each entry of [`Self::materials`].
     pub material_keys: Vec<String>,
     /// Initial point state of each hexahedron: the default rest state, with the local axis
-    /// 3 set for transversely isotropic materials.
+    /// 3 set for transversely isotropic materials (empty for a tet4 mesh).
     pub hex_points: Vec<PointState>,
+    /// Initial point state of each tetrahedron, as [`Self::hex_points`] (empty for a hex8
+    /// mesh).
+    pub tet_points: Vec<PointState>,
     /// What was converted and what was skipped.
     pub summary: ConversionSummary,
 }
@@ -69,10 +75,11 @@ impl SolverInput {
     /// Builds the [`Model`] with `config` and its initial state at rest, with the material
     /// axes of [`Self::hex_points`] in place.
     pub fn into_model(self, config: SolverConfig) -> Result<(Model, SolverState), SolverError> {
-        let points = self.hex_points;
+        let (hp, tp) = (self.hex_points, self.tet_points);
         let model = Model::new(self.mesh, self.materials, config)?;
         let mut state = model.initial_state();
-        state.hex_points = points;
+        state.hex_points = hp;
+        state.tet_points = tp;
         Ok((model, state))
     }
 }
@@ -87,8 +94,7 @@ pub fn from_mesh(
     library: &MaterialLibrary,
     table: &StructureTable,
 ) -> Result<SolverInput, SolverError> {
-    let mesh::Solids::Hex8(hex) = &mesh.solids;
-    let ne = hex.len();
+    let ne = mesh.solids.len();
     if mesh.structure.len() != ne {
         return Err(invalid(
             "mesh.structure",
@@ -112,8 +118,8 @@ pub fn from_mesh(
     let mut materials: Vec<Solid> = Vec::new();
     let mut keys: Vec<String> = Vec::new();
     let mut summary = ConversionSummary::default();
-    let mut hex_material = Vec::with_capacity(ne);
-    let mut hex_points = Vec::with_capacity(ne);
+    let mut solid_material = Vec::with_capacity(ne);
+    let mut points = Vec::with_capacity(ne);
     for (e, &sid) in mesh.structure.iter().enumerate() {
         let structure = table.by_id(sid).ok_or_else(|| {
             invalid(
@@ -151,10 +157,10 @@ pub fn from_mesh(
                 m
             }
         };
-        hex_material.push(m);
+        solid_material.push(m);
         let entry = &mut summary.materials[m as usize];
         entry.1 += 1;
-        entry.2 += mesh::hex8_volume(&hex[e].map(|n| mesh.nodes[n as usize]));
+        entry.2 += mesh.element_volume(e);
         *summary.structures.entry(structure.key.clone()).or_insert(0) += 1;
         if matches!(materials[m as usize], Solid::TransverselyIsotropic(_)) {
             let axis = mesh.material_axis.get(e).copied().flatten().ok_or_else(|| {
@@ -172,10 +178,10 @@ pub fn from_mesh(
                     err.to_string(),
                 )
             })?;
-            hex_points.push(p);
+            points.push(p);
             summary.elements_with_axis += 1;
         } else {
-            hex_points.push(PointState::default());
+            points.push(PointState::default());
         }
     }
     for s in &mesh.shells {
@@ -185,23 +191,43 @@ pub fn from_mesh(
             .unwrap_or_else(|| format!("id {}", s.structure));
         *summary.skipped_shells.entry(key).or_insert(0) += 1;
     }
+    let (solver_mesh, hex_points, tet_points) = match &mesh.solids {
+        mesh::Solids::Hex8(hex) => (
+            Mesh {
+                nodes: mesh.nodes.clone(),
+                hex: hex.clone(),
+                hex_material: solid_material,
+                tet: Vec::new(),
+                tet_material: Vec::new(),
+            },
+            points,
+            Vec::new(),
+        ),
+        mesh::Solids::Tet4(tet) => (
+            Mesh {
+                nodes: mesh.nodes.clone(),
+                hex: Vec::new(),
+                hex_material: Vec::new(),
+                tet: tet.clone(),
+                tet_material: solid_material,
+            },
+            Vec::new(),
+            points,
+        ),
+    };
     Ok(SolverInput {
-        mesh: Mesh {
-            nodes: mesh.nodes.clone(),
-            hex: hex.clone(),
-            hex_material,
-            tet: Vec::new(),
-            tet_material: Vec::new(),
-        },
+        mesh: solver_mesh,
         materials,
         material_keys: keys,
         hex_points,
+        tet_points,
         summary,
     })
 }
 
-/// Mass (kg) added by mass scaling per structure key: Σ over the hexahedra of each
-/// structure of [`Model::hex_added_mass`], the structure of hexahedron e being
+/// Mass (kg) added by mass scaling per structure key: Σ over the solid elements of each
+/// structure of [`Model::hex_added_mass`] (hex8 meshes) or [`Model::tet_added_mass`]
+/// (tet4 meshes), the structure of element e being
 /// `table.by_id(mesh.structure[e])` (the model built from `mesh` by [`from_mesh`], so the
 /// numbering is the same). Every structure with elements appears (0 when nothing was added);
 /// the map is empty when the model has no mass scaling. Errors when the element counts
@@ -215,8 +241,11 @@ pub fn added_mass_per_structure(
     if model.mass_scaling().is_none() {
         return Ok(out);
     }
-    let added = model.hex_added_mass();
-    if mesh.structure.len() != added.len() || !model.mesh().tet.is_empty() {
+    let (added, other) = match mesh.solids {
+        mesh::Solids::Hex8(_) => (model.hex_added_mass(), model.mesh().tet.len()),
+        mesh::Solids::Tet4(_) => (model.tet_added_mass(), model.mesh().hex.len()),
+    };
+    if mesh.structure.len() != added.len() || other != 0 {
         return Err(invalid(
             "mesh.structure",
             format!(

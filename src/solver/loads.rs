@@ -3,7 +3,7 @@
 //!
 //! **Force patch** ([`ForcePatch`]). A force history F(t) (N) is shared by the exterior
 //! nodes within a radius r of an impact site. Each node I gets the area attributed to it by
-//! the exterior facets it is a corner of, a_I = Σ_{facets ∋ I} A_f / 4 (m²), and the weight
+//! the exterior facets it is a corner of, a_I = Σ_{facets ∋ I} A_f / n_f (m²; n_f = 4 corners of a quad, 3 of a triangle), and the weight
 //! w_I = a_I / Σ_J a_J, so that f_I(t) = w_I F(t) and Σ_I f_I = F(t) (to round-off).
 //!
 //! **Planar incident wave** ([`IncidentWave`]). A pressure history p(τ) (Pa) travels along
@@ -28,7 +28,7 @@
 use std::path::Path;
 
 use crate::geom::dot;
-use crate::mesh::{quad_normal_area, Facet, HEX8_FACES};
+use crate::mesh::{quad_normal_area, FaceNodes, Facet, HEX8_FACES};
 
 use super::explicit::Mesh;
 
@@ -268,7 +268,7 @@ pub fn exterior_facets(mesh: &Mesh) -> Vec<Facet> {
             out.push(Facet {
                 element: e,
                 face: k,
-                nodes,
+                nodes: FaceNodes::Quad(nodes),
                 normal,
                 area,
             });
@@ -322,7 +322,7 @@ impl ForcePatch {
                         format!("node {n} out of range ({} nodes)", nodes.len()),
                     )
                 })?;
-                *a += 0.25 * f.area;
+                *a += f.area / f.nodes.len() as f64;
             }
         }
         let r2 = radius * radius;
@@ -523,10 +523,11 @@ impl PressureHistory {
 /// One facet loaded by the incident wave.
 #[derive(Debug, Clone, Copy, PartialEq)]
 struct LoadedFacet {
-    nodes: [u32; 4],
+    nodes: FaceNodes,
     /// Arrival time d/c (s).
     arrival: f64,
-    /// −R A ν / 4 (m²): the nodal force per unit pressure.
+    /// −R A ν / n_f (m², n_f = 4 for quads, 3 for triangles): the nodal force per unit
+    /// pressure.
     per_node: [f64; 3],
 }
 
@@ -591,14 +592,16 @@ impl IncidentWave {
                     )
                 })?;
                 for a in 0..3 {
-                    c[a] += 0.25 * x[a];
+                    c[a] += x[a] / f.nodes.len() as f64;
                 }
             }
             let d = dot([c[0] - point[0], c[1] - point[1], c[2] - point[2]], n);
             loaded.push(LoadedFacet {
                 nodes: f.nodes,
                 arrival: d / speed,
-                per_node: f.normal.map(|v| -0.25 * reflection * f.area * v),
+                per_node: f
+                    .normal
+                    .map(|v| -reflection * f.area * v / f.nodes.len() as f64),
             });
         }
         Ok(Self {
