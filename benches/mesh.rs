@@ -1,4 +1,5 @@
-//! Benchmark: Route 1 (voxel hexahedra) on the embedded default head at h = 2, 3, 4, 6 mm.
+//! Benchmark: Route 1 (voxel hexahedra) and Route 2 (BCC tetrahedra) on the embedded
+//! default head at h = 2, 3, 4, 6 mm.
 //!
 //! `cargo bench --bench mesh`. Prints, per element size: elements, nodes, shells, wall time
 //! of `build_mesh` (median of 3; resampling, meshing, sets, axes and report included,
@@ -9,7 +10,7 @@ use std::time::Instant;
 
 use headmodel::anatomy::{default_head, StructureTable};
 use headmodel::image::ops::{resample_labels, ResampleOptions};
-use headmodel::mesh::{build_mesh, MeshOptions};
+use headmodel::mesh::{build_mesh, MeshMethod, MeshOptions};
 
 fn median(mut v: Vec<f64>) -> f64 {
     v.sort_by(|a, b| a.partial_cmp(b).unwrap());
@@ -52,6 +53,9 @@ fn main() {
     );
     for h_mm in [2.0, 3.0, 4.0, 6.0] {
         let opts = MeshOptions::with_element_size(h_mm * 1e-3);
+        if std::env::var_os("HEADMODEL_BENCH_TET_ONLY").is_some() {
+            continue;
+        }
         let _ = std::fs::write("/proc/self/clear_refs", "5");
         let mut times = Vec::new();
         let mut last = None;
@@ -94,6 +98,70 @@ fn main() {
             q.avg_scaled_jacobian,
             q.avg_edge_aspect_ratio,
             q.max_edge_aspect_ratio,
+            flagged.join(", ")
+        );
+    }
+    tet_route(&labels, &comp, &table);
+}
+
+/// Route 2: per element size, the paper's Table 2 columns (elements, nodes, average and
+/// minimum in-out ratio, average and worst edge aspect ratio, minimum dihedral angle),
+/// wall time (median of 3, one run at 2 mm), peak memory and the structures whose volume
+/// is flagged.
+fn tet_route(
+    labels: &headmodel::image::LabelVolume,
+    comp: &headmodel::image::LabelVolume,
+    table: &StructureTable,
+) {
+    println!(
+        "\ntet route\n{:>5} {:>10} {:>10} {:>8} {:>9} {:>9} {:>8} {:>8} {:>8} {:>8} {:>8}  flagged",
+        "h_mm",
+        "elements",
+        "nodes",
+        "shells",
+        "time_s",
+        "peak_MiB",
+        "avgIO",
+        "minIO",
+        "avgAR",
+        "maxAR",
+        "minDih"
+    );
+    for h_mm in [2.0, 3.0, 4.0, 6.0] {
+        let mut opts = MeshOptions::with_element_size(h_mm * 1e-3);
+        opts.method = MeshMethod::Tet;
+        let _ = std::fs::write("/proc/self/clear_refs", "5");
+        let runs = if h_mm <= 2.0 { 1 } else { 3 };
+        let mut times = Vec::new();
+        let mut last = None;
+        for _ in 0..runs {
+            let t = Instant::now();
+            let r = build_mesh(labels, Some(comp), table, &opts).expect("mesh");
+            times.push(t.elapsed().as_secs_f64());
+            last = Some(r);
+        }
+        let peak = peak_mib();
+        let (_, rep) = last.expect("runs");
+        let q = &rep.quality;
+        let t = q.tet.as_ref().expect("tet figures");
+        let flagged: Vec<String> = rep
+            .flagged()
+            .iter()
+            .map(|s| format!("{} {:+.0}%", s.key, s.difference_percent))
+            .collect();
+        println!(
+            "{:>5.1} {:>10} {:>10} {:>8} {:>9.3} {:>9.0} {:>8.4} {:>8.4} {:>8.4} {:>8.4} {:>8.2}  {}",
+            h_mm,
+            q.elements,
+            q.nodes,
+            q.shells,
+            median(times),
+            peak,
+            t.avg_in_out_ratio,
+            t.min_in_out_ratio,
+            q.avg_edge_aspect_ratio,
+            q.max_edge_aspect_ratio,
+            t.min_dihedral_deg,
             flagged.join(", ")
         );
     }

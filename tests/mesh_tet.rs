@@ -402,3 +402,71 @@ fn default_head_at_6_mm() {
         assert_eq!(m.material_axis[e].is_some(), ti, "{k}");
     }
 }
+
+/// Solver smoke test: a two-material tet mesh (brain-like grey matter ball in soft tissue,
+/// with the skull's transversely isotropic table as a layer) converted by `from_mesh` to
+/// the solver's tet4 arrays, pushed on its top by a force patch for 60 steps: the impulse
+/// equals the momentum change and the energy balances.
+#[test]
+fn tet_mesh_runs_in_the_solver_with_energy_balance() {
+    use headmodel::material::MaterialLibrary;
+    use headmodel::solver::{from_mesh, ForceHistory, ForcePatch, SolverConfig};
+    let (g, s, t) = (
+        id("cerebrum_grey_matter"),
+        id("soft_tissue"),
+        id("skull_table"),
+    );
+    let v = vol([8, 8, 8], [0.0; 3], |i, j, k| {
+        if k >= 6 {
+            t
+        } else if (2..6).contains(&i) && (2..6).contains(&j) && (1..5).contains(&k) {
+            g
+        } else {
+            s
+        }
+    });
+    let (m, _) = mesh(&v, &tet_opts(2.0 * MM));
+    check(&m, 15.0, 0.2);
+    let input = from_mesh(&m, &MaterialLibrary::default(), &table()).unwrap();
+    assert_eq!(input.mesh.tet.len(), m.solids.len());
+    assert!(input.mesh.hex.is_empty() && input.hex_points.is_empty());
+    assert_eq!(input.tet_points.len(), m.solids.len());
+    // The skull table elements carry their axis into the point state.
+    let n_table = m.structure.iter().filter(|&&l| l == t).count();
+    assert!(n_table > 0 && input.summary.elements_with_axis == n_table);
+    let vol_sum: f64 = input.summary.materials.iter().map(|x| x.2).sum();
+    let mesh_vol: f64 = (0..m.solids.len()).map(|e| m.element_volume(e)).sum();
+    assert!((vol_sum - mesh_vol).abs() < 1e-12 * mesh_vol);
+    let (model, mut state) = input.into_model(SolverConfig::default()).unwrap();
+    let dt = model.dt();
+    let peak = [0.0, 0.0, -50.0];
+    let hist = ForceHistory::table(vec![
+        (0.0, [0.0; 3]),
+        (20.0 * dt, peak),
+        (40.0 * dt, [0.0; 3]),
+    ])
+    .unwrap();
+    let impulse = hist.impulse();
+    let top = [4.0 * MM, 4.0 * MM, 8.0 * MM];
+    let patch = ForcePatch::new(&m.nodes, &m.exterior, top, 3.0 * MM, hist).unwrap();
+    let mut scratch = model.scratch();
+    model
+        .run(&mut state, &mut scratch, 60, |t, f| patch.apply(t, f))
+        .unwrap();
+    let mut p = [0.0; 3];
+    for (vel, &mi) in state.velocity.iter().zip(model.mass()) {
+        for c in 0..3 {
+            p[c] += mi * vel[c];
+        }
+    }
+    assert!(
+        (p[2] - impulse[2]).abs() < 1e-9 * impulse[2].abs(),
+        "{p:?} vs {impulse:?}"
+    );
+    assert!(state.energies.external > 0.0 && state.energies.internal > 0.0);
+    assert!(
+        state.energies.balance_error_percent() < 1e-3,
+        "{:?}",
+        state.energies
+    );
+}

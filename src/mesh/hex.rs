@@ -988,24 +988,32 @@ fn material_axes(
                 centroid[a] += c[a] / elems.len() as f64;
             }
         }
+        // The principal direction per voxel (several tetrahedra share one voxel).
+        let mut principal: std::collections::HashMap<usize, Option<Vector3<f64>>> =
+            std::collections::HashMap::new();
         for &e in &elems {
-            let p = grid.coords(voxel_of[e]);
-            let u = [0, 1, 2].map(|a| (p[a] - lo[a]) as isize);
-            let mut t = Matrix3::zeros();
-            for dk in -1..=1 {
-                for dj in -1..=1 {
-                    for di in -1..=1 {
-                        let g = grad([u[0] + di, u[1] + dj, u[2] + dk]);
-                        t += g * g.transpose();
+            let dir = *principal.entry(voxel_of[e]).or_insert_with(|| {
+                let p = grid.coords(voxel_of[e]);
+                let u = [0, 1, 2].map(|a| (p[a] - lo[a]) as isize);
+                let mut t = Matrix3::zeros();
+                for dk in -1..=1 {
+                    for dj in -1..=1 {
+                        for di in -1..=1 {
+                            let g = grad([u[0] + di, u[1] + dj, u[2] + dk]);
+                            t += g * g.transpose();
+                        }
                     }
                 }
-            }
+                (t.norm() > 0.0).then(|| {
+                    let eig = SymmetricEigen::new(t);
+                    let k = eig.eigenvalues.imax();
+                    eig.eigenvectors.column(k).into_owned()
+                })
+            });
             let c = mesh.element_centre(e);
             let radial = Vector3::new(c[0] - centroid[0], c[1] - centroid[1], c[2] - centroid[2]);
-            let mut axis = if t.norm() > 0.0 {
-                let eig = SymmetricEigen::new(t);
-                let k = eig.eigenvalues.imax();
-                eig.eigenvectors.column(k).into_owned()
+            let mut axis = if let Some(d) = dir {
+                d
             } else if radial.norm() > 0.0 {
                 radial
             } else {

@@ -513,7 +513,10 @@ mod tests {
             assert_eq!(fnodes.normal_area(&x), (n, a));
         }
         let q = FaceNodes::Quad([0, 1, 2, 3]);
-        assert!(q == [0, 1, 2, 3] && [0, 1, 2, 3] == q && q != [0, 1, 2, 4]);
+        assert!(q == [0, 1, 2, 3]);
+        assert!([0, 1, 2, 3] == q);
+        assert!(q != [0, 1, 2, 4]);
+        assert!(FaceNodes::Tri([0, 1, 2]) == [0, 1, 2]);
         assert_eq!(serde_json::to_string(&q).unwrap(), "[0,1,2,3]");
         assert_eq!(
             FaceNodes::Tri([0, 1, 2]).centre(&x),

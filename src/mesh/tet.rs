@@ -403,19 +403,20 @@ pub(crate) fn mesh_tet(
         let s = star.of(v);
         let k0 = key(s[0] as usize);
         let mut mixed = s.len() < BCC_NODE_DEGREE;
-        let mut ls: Vec<u8> = Vec::with_capacity(4);
-        if s.len() < BCC_NODE_DEGREE {
-            ls.push(0);
-        }
+        // Distinct labels around the node (background first when it is among them); three
+        // are enough to know the node is a junction.
+        let mut ls = [0u8; 3];
+        let mut nl = usize::from(s.len() < BCC_NODE_DEGREE);
         for &t in s {
             let e = t as usize;
             mixed |= key(e) != k0;
-            if !ls.contains(&structure[e]) {
-                ls.push(structure[e]);
+            if nl < 3 && !ls[..nl].contains(&structure[e]) {
+                ls[nl] = structure[e];
+                nl += 1;
             }
         }
         if mixed {
-            if ls.len() == 2 {
+            if nl == 2 {
                 class[v] = 1;
                 pair[v] = [ls[0], ls[1]];
             } else {
@@ -442,7 +443,6 @@ pub(crate) fn mesh_tet(
         [r[0], r[1], r[2]]
     };
     let max_step = opts.tet.snap_distance * h;
-    let mut snapped = 0usize;
     for _ in 0..opts.tet.snap_passes {
         for v in 0..nv {
             if class[v] != 1 {
@@ -477,7 +477,6 @@ pub(crate) fn mesh_tet(
                 }
                 if star_quality(v, y, s, &conn, &nodes, bounds).is_some() {
                     nodes[v] = y;
-                    snapped += 1;
                     break;
                 }
             }
@@ -519,7 +518,6 @@ pub(crate) fn mesh_tet(
             }
         }
     }
-    let _ = snapped;
 
     // 8. Faces: exterior, interfaces, membranes.
     let mixed: Vec<bool> = class.iter().map(|&c| c != 0).collect();

@@ -135,3 +135,101 @@ def test_default_head_exports_match_the_report(tmp_path):
         total = sum(float(v) for _, _, _, v, _ in rows)
         assert abs(hex_volumes(m).sum() * 1e6 - total) < 1e-2 * len(rows), ext
     assert set(meshes["inp"].point_sets) >= set(per_structure)
+
+
+# --- Route 2: tetrahedra (--method tet) -------------------------------------------------
+
+mabq.abaqus_to_meshio_type.setdefault("M3D3", "triangle")
+
+
+def tet_volumes(m):
+    p = m.points
+    c = np.concatenate([b.data for b in m.cells if b.type == "tetra"])
+    a, b, d = p[c[:, 1]] - p[c[:, 0]], p[c[:, 2]] - p[c[:, 0]], p[c[:, 3]] - p[c[:, 0]]
+    return np.einsum("ij,ij->i", a, np.cross(b, d)) / 6.0
+
+
+def report_counts(text):
+    count = lambda label: int(re.search(label + r"\s+(\d+)", text).group(1))
+    return count("No. of nodes"), count("No. of elements"), count("No. of shells")
+
+
+def test_tet_eye_in_a_box_every_format(tmp_path):
+    """5³ voxels of 1 mm meshed as BCC tetrahedra at h = 1 mm: 12 per voxel (1500; the eye's
+    27 voxels give 324), the sclera as triangles, exact set names in each reader."""
+    nii = eye_in_a_box(tmp_path)
+    for ext in ["msh", "inp", "vtu"]:
+        out = tmp_path / f"eye_tet.{ext}"
+        text = headmodel("mesh", "--labels", str(nii), "--element-size", "1mm", "--method", "tet",
+                         "--out", str(out), "--report")
+        nodes, elements, shells = report_counts(text)
+        assert elements == 1500
+        m = meshio.read(str(out))
+        assert len(m.points) == nodes, ext
+        tets = sum(len(b.data) for b in m.cells if b.type == "tetra")
+        tris = sum(len(b.data) for b in m.cells if b.type == "triangle")
+        assert (tets, tris) == (1500, shells), ext
+        assert shells > 0
+        assert {b.type for b in m.cells} == {"tetra", "triangle"}, ext
+        v = tet_volumes(m)
+        assert (v > 0).all(), ext
+        # The box keeps its volume (its flat faces stay flat) to 1 %.
+        assert abs(v.sum() / 125e-9 - 1.0) < 0.01, (ext, v.sum())
+        if ext == "msh":
+            assert block_summary(m) == [("tetra", 1176), ("tetra", 324), ("triangle", shells)]
+            fd = {k: [int(x) for x in v] for k, v in m.field_data.items()}
+            assert fd == {"soft_tissue": [SOFT, 3], "eyes": [EYES, 3], "sclera": [SCLERA, 2]}
+            assert set_sizes(m) == {"soft_tissue": 1176, "eyes": 324, "sclera": shells}
+        if ext == "inp":
+            sizes = set_sizes(m)
+            assert {k: sizes[k] for k in ["soft_tissue", "eyes", "sclera"]} == {
+                "soft_tissue": 1176, "eyes": 324, "sclera": shells}
+            # The other element sets: the exterior and the soft-tissue | eye interface per
+            # C3D4 face label S1…S4, nothing else.
+            rest = set(sizes) - {"soft_tissue", "eyes", "sclera"}
+            assert rest, sizes
+            assert all(re.fullmatch(r"(exterior|if_soft_tissue__eyes)_S[1-4]", k) for k in rest), rest
+            assert any(k.startswith("exterior_S") for k in rest)
+            assert any(k.startswith("if_soft_tissue__eyes_S") for k in rest)
+            assert set(m.point_sets) == {"soft_tissue", "eyes", "sclera"}
+            text = out.read_text()
+            assert "*ELEMENT, TYPE=C3D4, ELSET=eyes" in text
+            assert "*ELEMENT, TYPE=M3D3, ELSET=sclera" in text
+            assert "*SURFACE, TYPE=ELEMENT, NAME=exterior" in text
+        if ext == "vtu":
+            assert sorted(m.cell_data) == ["in_out_ratio", "kind", "material_axis", "min_dihedral", "structure"]
+            r = np.concatenate(m.cell_data["in_out_ratio"])
+            assert np.nanmin(r) >= 0.2 and np.isnan(r[1500:]).all()
+            s = np.concatenate(m.cell_data["structure"])
+            assert (s[:1500] == SOFT).sum() == 1176 and (s[1500:] == SCLERA).all()
+
+
+def test_tet_default_head_exports_match_the_report(tmp_path):
+    report = None
+    meshes = {}
+    for ext in ["msh", "inp"]:
+        out = tmp_path / f"head_tet.{ext}"
+        text = headmodel("mesh", "--element-size", "6mm", "--method", "tet", "--out", str(out), "--report")
+        report = report or text
+        meshes[ext] = meshio.read(str(out))
+    nodes, elements, shells = report_counts(report)
+    assert float(re.search(r"Min\. dihedral angle \(deg\)\s+([\d.]+)", report).group(1)) >= 10.0
+    assert float(re.search(r"Min\. in-out aspect ratio\s+([\d.]+)", report).group(1)) >= 0.10
+    rows = re.findall(r"^\s*(\d+)\s+([a-z_]+)\s+(\d+)\s+([\d.]+)\s+([\d.]+)\s+[-+][\d.]+ %", report, re.M)
+    assert len(rows) >= 25
+    per_structure = {key: int(n) for _, key, n, _, _ in rows if int(n) > 0}
+    for ext, m in meshes.items():
+        assert len(m.points) == nodes, ext
+        tets = sum(len(b.data) for b in m.cells if b.type == "tetra")
+        tris = sum(len(b.data) for b in m.cells if b.type == "triangle")
+        assert (tets, tris) == (elements, shells), ext
+        sizes = set_sizes(m)
+        for key, n in per_structure.items():
+            assert sizes[key] == n, (ext, key)
+        mem = [k for k in sizes if k in {"falx_cerebri", "tentorium_cerebelli", "venous_sinus_walls", "dura_mater", "sclera"}]
+        assert len(mem) == 5 and sum(sizes[k] for k in mem) == tris, ext
+        v = tet_volumes(m)
+        assert (v > 0).all(), ext
+        total = sum(float(x) for _, _, _, x, _ in rows)
+        assert abs(v.sum() * 1e6 - total) < 1e-2 * len(rows), ext
+    assert set(meshes["inp"].point_sets) >= set(per_structure)
