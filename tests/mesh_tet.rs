@@ -470,3 +470,59 @@ fn tet_mesh_runs_in_the_solver_with_energy_balance() {
         state.energies
     );
 }
+
+/// LS-DYNA keyword export of a tet mesh: solids as `n1 n2 n3 n4 n4 n4 n4 n4` with
+/// ELFORM 13, triangle shells and exterior segments repeating their third node.
+#[test]
+fn lsdyna_writes_tets_as_degenerate_solids() {
+    use headmodel::material::MaterialLibrary;
+    use headmodel::mesh::lsdyna::write_k_to;
+    let v = ball_in_box(8, 2.5, id("eyes"), id("soft_tissue"));
+    let mut o = tet_opts(MM);
+    o.membranes = Some(vec!["sclera".into()]);
+    let (m, _) = mesh(&v, &o);
+    let mut buf = Vec::new();
+    write_k_to(&mut buf, &m, &MaterialLibrary::default()).unwrap();
+    let text = String::from_utf8(buf).unwrap();
+    let mut kw: Vec<(String, Vec<String>)> = Vec::new();
+    for line in text.lines().filter(|l| !l.starts_with('$')) {
+        if line.starts_with('*') {
+            kw.push((line.to_string(), Vec::new()));
+        } else if let Some(k) = kw.last_mut() {
+            k.1.push(line.to_string());
+        }
+    }
+    let block = |name: &str| &kw.iter().find(|(k, _)| k == name).unwrap().1;
+    let ints = |l: &str, w: usize| -> Vec<u64> {
+        (0..l.len().div_ceil(w))
+            .map(|i| l[i * w..((i + 1) * w).min(l.len())].trim().parse().unwrap())
+            .collect()
+    };
+    let Solids::Tet4(conn) = &m.solids else {
+        panic!("tet4")
+    };
+    let solids = block("*ELEMENT_SOLID");
+    assert_eq!(solids.len(), conn.len());
+    for l in solids {
+        let f = ints(l, 8);
+        let e = f[0] as usize - 1;
+        let want: Vec<u64> = (0..8).map(|k| conn[e][k.min(3)] as u64 + 1).collect();
+        assert_eq!(&f[2..], &want[..]);
+        assert_eq!(f[1], m.structure[e] as u64);
+    }
+    let shells = block("*ELEMENT_SHELL");
+    assert_eq!(shells.len(), m.shells.len());
+    for l in shells {
+        let f = ints(l, 8);
+        let s = &m.shells[f[0] as usize - 1 - conn.len()];
+        let n: Vec<u64> = s.nodes.iter().map(|&x| x as u64 + 1).collect();
+        assert_eq!(&f[2..], &[n[0], n[1], n[2], n[2]]);
+    }
+    assert_eq!(block("*SECTION_SOLID")[0], format!("{:>10}{:>10}", 1, 13));
+    let seg = block("*SET_SEGMENT_TITLE");
+    assert_eq!(seg.len() - 2, m.exterior.len());
+    for (l, f) in seg[2..].iter().zip(&m.exterior) {
+        let n: Vec<u64> = f.nodes.iter().map(|&x| x as u64 + 1).collect();
+        assert_eq!(ints(l, 10), [n[0], n[1], n[2], n[2]]);
+    }
+}

@@ -272,34 +272,81 @@ impl QualitySummary {
     }
 
     fn of_tets(mesh: &Mesh) -> Self {
+        use rayon::prelude::*;
         let n = mesh.solids.len();
+        // Partial sums over fixed chunks of elements, combined in chunk order: the same
+        // result for any thread count.
+        #[derive(Clone, Copy)]
+        struct Part {
+            dmin: f64,
+            dmax: f64,
+            rmin: f64,
+            rsum: f64,
+            asum: f64,
+            amax: f64,
+            jmin: f64,
+            jsum: f64,
+            hr: [usize; 10],
+            hd: [usize; 8],
+            hj: [usize; 6],
+        }
+        const CHUNK: usize = 1 << 15;
+        let parts: Vec<Part> = (0..n.div_ceil(CHUNK))
+            .into_par_iter()
+            .map(|c| {
+                let mut p = Part {
+                    dmin: f64::INFINITY,
+                    dmax: 0.0,
+                    rmin: f64::INFINITY,
+                    rsum: 0.0,
+                    asum: 0.0,
+                    amax: 0.0,
+                    jmin: f64::INFINITY,
+                    jsum: 0.0,
+                    hr: [0; 10],
+                    hd: [0; 8],
+                    hj: [0; 6],
+                };
+                for e in c * CHUNK..((c + 1) * CHUNK).min(n) {
+                    let x = mesh.tet_corners(e);
+                    let j = tet4_scaled_jacobian(&x);
+                    p.jmin = p.jmin.min(j);
+                    p.jsum += j;
+                    p.hj[JACOBIAN_BINS.iter().position(|&t| j <= t).unwrap_or(5)] += 1;
+                    let q = tet4_quality(&x);
+                    p.dmin = p.dmin.min(q.min_dihedral_deg);
+                    p.dmax = p.dmax.max(q.max_dihedral_deg);
+                    p.rmin = p.rmin.min(q.in_out_ratio);
+                    p.rsum += q.in_out_ratio;
+                    p.asum += q.edge_aspect_ratio;
+                    p.amax = p.amax.max(q.edge_aspect_ratio);
+                    p.hr[IN_OUT_BINS
+                        .iter()
+                        .position(|&t| q.in_out_ratio <= t)
+                        .unwrap_or(9)] += 1;
+                    p.hd[DIHEDRAL_BINS
+                        .iter()
+                        .position(|&t| q.min_dihedral_deg <= t)
+                        .unwrap_or(7)] += 1;
+                }
+                p
+            })
+            .collect();
         let (mut dmin, mut dmax, mut rmin, mut rsum) = (f64::INFINITY, 0.0f64, f64::INFINITY, 0.0);
-        let (mut asum, mut amax) = (0.0, 0.0f64);
-        let mut hr = [0usize; 10];
-        let mut hd = [0usize; 8];
-        let (mut jmin, mut jsum) = (f64::INFINITY, 0.0);
-        let mut hj = [0usize; 6];
-        for e in 0..n {
-            let x = mesh.tet_corners(e);
-            let j = tet4_scaled_jacobian(&x);
-            jmin = jmin.min(j);
-            jsum += j;
-            hj[JACOBIAN_BINS.iter().position(|&t| j <= t).unwrap_or(5)] += 1;
-            let q = tet4_quality(&x);
-            dmin = dmin.min(q.min_dihedral_deg);
-            dmax = dmax.max(q.max_dihedral_deg);
-            rmin = rmin.min(q.in_out_ratio);
-            rsum += q.in_out_ratio;
-            asum += q.edge_aspect_ratio;
-            amax = amax.max(q.edge_aspect_ratio);
-            hr[IN_OUT_BINS
-                .iter()
-                .position(|&t| q.in_out_ratio <= t)
-                .unwrap_or(9)] += 1;
-            hd[DIHEDRAL_BINS
-                .iter()
-                .position(|&t| q.min_dihedral_deg <= t)
-                .unwrap_or(7)] += 1;
+        let (mut asum, mut amax, mut jmin, mut jsum) = (0.0, 0.0f64, f64::INFINITY, 0.0);
+        let (mut hr, mut hd, mut hj) = ([0usize; 10], [0usize; 8], [0usize; 6]);
+        for p in &parts {
+            dmin = dmin.min(p.dmin);
+            dmax = dmax.max(p.dmax);
+            rmin = rmin.min(p.rmin);
+            rsum += p.rsum;
+            asum += p.asum;
+            amax = amax.max(p.amax);
+            jmin = jmin.min(p.jmin);
+            jsum += p.jsum;
+            hr.iter_mut().zip(p.hr).for_each(|(a, b)| *a += b);
+            hd.iter_mut().zip(p.hd).for_each(|(a, b)| *a += b);
+            hj.iter_mut().zip(p.hj).for_each(|(a, b)| *a += b);
         }
         let d = n.max(1) as f64;
         let nan_if_empty = |x: f64| if n > 0 { x } else { f64::NAN };

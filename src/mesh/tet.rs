@@ -33,8 +33,8 @@
 //!    below the bound. Nodes at junctions of three or more labels, and nodes mixed only
 //!    by compartment, stay on the lattice. Passes run over the nodes in index order
 //!    (Gauss–Seidel, deterministic).
-//! 7. **Quality pass.** Interior nodes (one label and compartment, 24 tetrahedra) whose
-//!    star has an element with in-out ratio below 0.5 move toward the mean of their star's
+//! 7. **Quality pass.** Interior nodes (one label and compartment, 24 tetrahedra) next to
+//!    a snapping node whose star has an element with in-out ratio below 0.5 move toward the mean of their star's
 //!    other nodes (fractions 1, ½), accepted only if the star's worst in-out ratio
 //!    improves and the bounds above hold. Interface nodes are not moved here, so no
 //!    interface leaves its structure.
@@ -483,10 +483,19 @@ pub(crate) fn mesh_tet(
         }
     }
 
-    // 7. Quality pass on interior nodes.
+    // 7. Quality pass on interior nodes next to a snapped node (the others keep their
+    // BCC stars, in-out ratio √0.9).
+    let mut near = vec![false; nv];
+    for t in &conn {
+        if t.iter().any(|&w| class[w as usize] == 1) {
+            for &w in t {
+                near[w as usize] = class[w as usize] == 0;
+            }
+        }
+    }
     for _ in 0..opts.tet.smooth_passes {
         for v in 0..nv {
-            if class[v] != 0 {
+            if !near[v] {
                 continue;
             }
             let s = star.of(v);

@@ -173,8 +173,9 @@ def test_tet_eye_in_a_box_every_format(tmp_path):
         assert {b.type for b in m.cells} == {"tetra", "triangle"}, ext
         v = tet_volumes(m)
         assert (v > 0).all(), ext
-        # The box keeps its volume (its flat faces stay flat) to 1 %.
-        assert abs(v.sum() / 125e-9 - 1.0) < 0.01, (ext, v.sum())
+        # The 5 mm box keeps its volume to 5 % (its exterior nodes snap onto the trilinear
+        # zero level, which rounds the box's edges and corners).
+        assert abs(v.sum() / 125e-9 - 1.0) < 0.05, (ext, v.sum())
         if ext == "msh":
             assert block_summary(m) == [("tetra", 1176), ("tetra", 324), ("triangle", shells)]
             fd = {k: [int(x) for x in v] for k, v in m.field_data.items()}
