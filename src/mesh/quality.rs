@@ -10,8 +10,10 @@
 //!   `ij`, with `N_k, N_l` the outward area vectors of the two faces through the edge; the
 //!   in-out aspect ratio `ρ = 3 r_in / R_circ` (paper Table 2; 1 for the regular
 //!   tetrahedron), `r_in = 3V / Σ A_f`, `R_circ = | |a|² b×c + |b|² c×a + |c|² a×b | /
-//!   (12 V)` with `a, b, c` the edges from node 0 and `V = a·(b×c)/6`. An inverted or flat
-//!   element (`V ≤ 0`) gets `ρ = V/|V|·0` … i.e. `ρ ≤ 0` and dihedral angles 0.
+//!   (12 V)` with `a, b, c` the edges from node 0 and `V = a·(b×c)/6`. The ratio carries
+//!   the sign of `V`: an inverted element gets `ρ < 0`, a flat one `ρ = 0`, and both are
+//!   reported with dihedral angles 0° and 180°. Tet4 scaled Jacobian: see
+//!   [`tet4_scaled_jacobian`].
 
 use serde::Serialize;
 

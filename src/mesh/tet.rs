@@ -190,8 +190,7 @@ fn lattice_tets(lat: &Lattice, grid: &LabelVolume) -> (Vec<[u32; 4]>, Vec<usize>
                     };
                     for q in 0..4 {
                         let (p, r) = (corner(SQUARE[q]), corner(SQUARE[(q + 1) % 4]));
-                        // Centroid: the two centres average to the face point below p1
-                        // shifted by ½ along a; add the edge.
+                        // Centroid of (c1, c2 = c1 + e_a, p, r), voxel coordinates.
                         let (pp, pr) = (lat.position(p), lat.position(r));
                         let mut u = [0.0; 3];
                         for x in 0..3 {
