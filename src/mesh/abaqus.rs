@@ -606,6 +606,19 @@ mod tests {
     }
 
     #[test]
+    fn tet_local_faces_are_abaqus_c3d4_faces() {
+        // Abaqus C3D4: S1 = 1-2-3, S2 = 1-4-2, S3 = 2-4-3, S4 = 3-4-1 (1-based).
+        let abaqus: [[usize; 3]; 4] = [[1, 2, 3], [1, 4, 2], [2, 4, 3], [3, 4, 1]];
+        for (f, a) in crate::mesh::TET4_FACES.iter().zip(abaqus) {
+            let mut ours: Vec<usize> = f.iter().map(|i| i + 1).collect();
+            let mut theirs = a.to_vec();
+            ours.sort_unstable();
+            theirs.sort_unstable();
+            assert_eq!(ours, theirs);
+        }
+    }
+
+    #[test]
     fn local_axes_are_right_handed_and_orthonormal() {
         for a in [
             [0.0, 0.0, 1.0],
