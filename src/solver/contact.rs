@@ -21,7 +21,8 @@
 //! restitution coefficient falls with the impact speed. The elastic energy stored per unit
 //! area is e(g) = E h (g/h)^{k+1} / (k + 1) (J/m²).
 //!
-//! **Tributary area.** Node I carries the area vector S_I = Σ_{facets ∋ I} A_f ν_f / 4
+//! **Tributary area.** Node I carries the area vector S_I = Σ_{facets ∋ I} A_f ν_f / n_f
+//! (n_f = 4 nodes of a quad facet, 3 of a triangle)
 //! (m², ν_f the outward unit normal, reference geometry), and the pad presses on its area
 //! projected on the contact normal, A_I = max(0, −S_I · m_I): for a smooth surface this is
 //! the nodal area times cos θ, and for the voxel staircase it is the projected area of the
@@ -221,7 +222,7 @@ pub struct Impactor {
     pad: PadLaw,
     /// Candidate nodes (every node of a facet), ascending.
     nodes: Vec<u32>,
-    /// Area vector S_I = Σ A_f ν_f / 4 of each candidate node (m²).
+    /// Area vector S_I = Σ A_f ν_f / n_f of each candidate node (m²).
     area: Vec<[f64; 3]>,
 }
 
@@ -318,7 +319,9 @@ impl Impactor {
         let mut s = vec![[0.0; 3]; nodes.len()];
         let mut used = vec![false; nodes.len()];
         for (k, f) in facets.iter().enumerate() {
-            for &n in &f.nodes {
+            // Each node of a facet takes an equal share: 1/4 of a quad, 1/3 of a triangle.
+            let share = 1.0 / f.nodes.len() as f64;
+            for &n in f.nodes.iter() {
                 let a = s.get_mut(n as usize).ok_or_else(|| {
                     bad(
                         format!("facet {k}"),
@@ -326,7 +329,7 @@ impl Impactor {
                     )
                 })?;
                 for (ac, nc) in a.iter_mut().zip(f.normal) {
-                    *ac += 0.25 * f.area * nc;
+                    *ac += share * f.area * nc;
                 }
                 used[n as usize] = true;
             }
