@@ -5,7 +5,8 @@ use std::path::PathBuf;
 use super::config::{default_mass_scaling_dt, LoadSpec, ScenarioConfig, NAHUM_DIRECTION};
 use super::run::{run, RunOptions, RunSummary};
 use super::ScenarioError;
-use crate::mesh::cli::parse_length;
+use crate::mesh::cli::{parse_length, MethodArg};
+use crate::mesh::MeshMethod;
 
 /// Which case to run.
 #[derive(Debug, Clone, clap::Subcommand)]
@@ -64,6 +65,9 @@ pub struct CommonArgs {
     /// Element size with unit ("6mm").
     #[arg(long)]
     pub element_size: Option<String>,
+    /// Meshing method: voxel hexahedra or conforming tetrahedra.
+    #[arg(long, value_enum)]
+    pub method: Option<MethodArg>,
     /// Simulated time with unit ("20ms").
     #[arg(long)]
     pub end_time: Option<String>,
@@ -188,6 +192,12 @@ pub fn config_from_args(case: &CaseArg) -> Result<(ScenarioConfig, CommonArgs), 
             // The ready-made cases scale their mass-scaling target with the element size.
             cfg.mass_scaling_dt = Some(default_mass_scaling_dt(cfg.mesh.element_size));
         }
+    }
+    if let Some(m) = common.method {
+        cfg.mesh.method = match m {
+            MethodArg::Hex => MeshMethod::Hex,
+            MethodArg::Tet => MeshMethod::Tet,
+        };
     }
     if let Some(t) = &common.end_time {
         cfg.end_time = parse_time(t, "--end-time")?;

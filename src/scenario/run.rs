@@ -280,6 +280,13 @@ impl Case {
             }
         }
         let (model, state) = input.into_model(solver)?;
+        if let Some(r) = model.mass_scaling() {
+            mesh_report.extend(
+                r.warnings
+                    .iter()
+                    .map(|w| format!("mass scaling warning: {w}")),
+            );
+        }
         let selection = Selection::by_structure(&mesh.structure, &table, &brain_keys)?;
         let options = TrackerOptions {
             thresholds: Thresholds::new(
@@ -590,7 +597,7 @@ fn run_in_pool(
         eprintln!("  {}", case.mesh_report[0]);
         if case.mesh_report.len() > 1 {
             eprintln!(
-                "  {} mesh warnings (listed in report.txt)",
+                "  {} mesh and mass-scaling warnings (listed in report.txt)",
                 case.mesh_report.len() - 1
             );
         }
