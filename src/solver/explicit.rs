@@ -952,16 +952,18 @@ impl Model {
         Ok(())
     }
 
-    /// Recomputes the step from the deformed mesh: Δt' = min(Δt, safety ×
-    /// [`Self::stable_time_step`] at the state's displacement) and applies it with
-    /// [`Self::set_time_step`] when it is smaller; returns the step in use.
+    /// Recomputes the step from the deformed mesh: Δt' = safety × [`Self::stable_time_step`]
+    /// at the state's displacement, applied with [`Self::set_time_step`] when it is smaller
+    /// than Δt by more than 1 % (the safety factor covers the rest, and the tiny drifts of
+    /// the mass-scaled elements, which sit at the target step, start no new segments);
+    /// returns the step in use.
     pub fn update_time_step(&mut self, state: &mut SolverState) -> Result<f64, SolverError> {
         if state.displacement.len() != self.mesh.nodes.len() {
             return Err(invalid("state", "sizes do not match this model"));
         }
         let (stable, _, _) = self.stable_time_step(&state.displacement);
         let dt = self.config.safety * stable;
-        if dt < state.dt {
+        if dt < 0.99 * state.dt {
             self.set_time_step(dt, state)?;
         }
         Ok(state.dt)
