@@ -489,13 +489,15 @@ struct LoadLine(String);
 
 fn load_line(case: &Case) -> Option<LoadLine> {
     let site = case.impact_site?;
+    let d = case.impact_direction.unwrap_or([0.0; 3]);
     Some(LoadLine(format!(
-        "impact site ({:.1}, {:.1}, {:.1}) mm, direction {:?}",
+        "impact site ({:.1}, {:.1}, {:.1}) mm, direction ({:.3}, {:.3}, {:.3})",
         site[0] * 1e3,
         site[1] * 1e3,
         site[2] * 1e3,
-        case.impact_direction
-            .map(|d| d.map(|c| (c * 1e3).round() / 1e3))
+        d[0],
+        d[1],
+        d[2]
     )))
 }
 
