@@ -134,9 +134,10 @@ fn length(s: &str, flag: &str) -> Result<f64, ScenarioError> {
     })
 }
 
-/// The default element size of the ready-made cases, m: 6 mm runs the 20 ms Nahum case in
-/// a few minutes on a 2-core workstation.
-pub const DEFAULT_ELEMENT_SIZE: f64 = 6e-3;
+/// The default element size of the ready-made cases, m: at 8 mm the 20 ms Nahum case runs
+/// in about two minutes on a 2-core workstation (6 mm: about ten; the sensor peaks of the
+/// two differ by 4–20 %, see the README).
+pub const DEFAULT_ELEMENT_SIZE: f64 = 8e-3;
 
 /// Builds the configuration a command line asks for (nothing is run).
 pub fn config_from_args(case: &CaseArg) -> Result<(ScenarioConfig, CommonArgs), ScenarioError> {
