@@ -1,6 +1,6 @@
 //! Benchmark: the Nahum case on the default head at 6 and 4 mm.
 //!
-//! `cargo bench --bench scenario [-- <simulated ms>]` (default 2 ms of the 20 ms case, so
+//! `cargo bench --bench scenario [-- <simulated ms>]` (default 1 ms of the 20 ms case, so
 //! that the two sizes take minutes, not hours). Prints, per element size and for 1 and 2
 //! threads: elements, time step, steps, wall time of the stepping loop, element-cycles per
 //! second (elements × steps / wall time) and per core, and the share of the loop spent on
@@ -18,7 +18,7 @@ fn main() {
     let ms: f64 = std::env::args()
         .skip(1)
         .find_map(|a| a.parse().ok())
-        .unwrap_or(2.0);
+        .unwrap_or(1.0);
     println!("Nahum case, {ms} ms simulated, VTU frames every 1 ms, CSV rows every 0.1 ms, injury sampled every 10 µs");
     println!(
         "{:>5} {:>7} {:>8} {:>7} {:>7} {:>9} {:>12} {:>12} {:>10}",

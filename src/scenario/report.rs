@@ -344,8 +344,9 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
     let _ = writeln!(
         r,
         "  CSDM15 {:.4}  CSDM25 {:.4}  MPS95 {:.4}  max MPS {:.4}  max von Mises {:.1} kPa",
-        i.csdm[0],
-        i.csdm[1],
+        // (+ 0.0 prints a negative zero as 0)
+        i.csdm[0] + 0.0,
+        i.csdm[1] + 0.0,
         i.mps95,
         i.max_strain,
         i.max_von_mises * 1e-3
