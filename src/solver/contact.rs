@@ -907,7 +907,9 @@ mod tests {
         .is_err());
         assert!(mk(1.0, [0.0; 3], flat, &[]).is_err());
         let mut f = facets.clone();
-        f[0].nodes[0] = 99;
+        let mut n = f[0].nodes.as_slice().to_vec();
+        n[0] = 99;
+        f[0].nodes = crate::mesh::FaceNodes::Quad([n[0], n[1], n[2], n[3]]);
         let e = mk(1.0, [0.0; 3], flat, &f).unwrap_err().to_string();
         assert!(e.contains("facet 0") && e.contains("99"), "{e}");
     }
