@@ -22,12 +22,19 @@ fn head_mesh(labels: &LabelVolume, h: f64) -> headmodel::mesh::Mesh {
 }
 
 fn solver_mesh(m: &headmodel::mesh::Mesh) -> Mesh {
-    let headmodel::mesh::Solids::Hex8(hex) = &m.solids;
-    Mesh {
-        nodes: m.nodes.clone(),
-        hex_material: vec![0; hex.len()],
-        hex: hex.clone(),
-        ..Mesh::default()
+    match &m.solids {
+        headmodel::mesh::Solids::Hex8(hex) => Mesh {
+            nodes: m.nodes.clone(),
+            hex_material: vec![0; hex.len()],
+            hex: hex.clone(),
+            ..Mesh::default()
+        },
+        headmodel::mesh::Solids::Tet4(tet) => Mesh {
+            nodes: m.nodes.clone(),
+            tet_material: vec![0; tet.len()],
+            tet: tet.clone(),
+            ..Mesh::default()
+        },
     }
 }
 
