@@ -9,6 +9,7 @@
 #![warn(missing_docs)]
 
 pub mod anatomy;
+pub mod cosim;
 pub mod geom;
 pub mod image;
 pub mod material;

@@ -644,8 +644,15 @@ impl IncidentWave {
 
     /// Adds the nodal forces (N) at time `t` (s) to `f`.
     pub fn apply(&self, t: f64, f: &mut [[f64; 3]]) {
+        self.apply_with(t, |tau| self.history.value(tau), f);
+    }
+
+    /// Adds the nodal forces (N) at time `t` (s) to `f` with the front pressure p(τ) (Pa)
+    /// given by `history` instead of [`Self::history`] (e.g. a pressure recorded from a
+    /// co-simulation input): each loaded facet gets `history(t − d_f/c)`.
+    pub fn apply_with<H: Fn(f64) -> f64>(&self, t: f64, history: H, f: &mut [[f64; 3]]) {
         for lf in &self.loaded {
-            let p = self.history.value(t - lf.arrival);
+            let p = history(t - lf.arrival);
             if p == 0.0 {
                 continue;
             }

@@ -1,0 +1,283 @@
+//! The co-simulation facade against the library run directly: the same solver steps,
+//! bit for bit; snapshots; the state machine; errors.
+
+use headmodel::cosim::{vr, CosimError, FmiState, HeadSimulation, Snapshot, Status};
+use headmodel::solver::PressureHistory;
+
+const H: f64 = 0.012;
+const COMM: f64 = 5e-5;
+
+fn initialised(threads: i32) -> HeadSimulation {
+    let mut sim = HeadSimulation::new("t", None);
+    sim.set_reals(&[(vr::ELEMENT_SIZE, H)]).unwrap();
+    sim.set_integers(&[(vr::THREADS, threads)]).unwrap();
+    sim.setup_experiment(0.0, Some(0.01)).unwrap();
+    sim.enter_initialization_mode().unwrap();
+    sim.exit_initialization_mode().unwrap();
+    assert_eq!(sim.state(), FmiState::StepComplete);
+    sim
+}
+
+fn run(sim: &mut HeadSimulation, from: usize, n: usize, input: impl Fn(usize) -> (f64, f64)) {
+    for k in from..from + n {
+        let (fy, p) = input(k);
+        sim.set_reals(&[(vr::FORCE[1], fy), (vr::BLAST_PRESSURE, p)])
+            .unwrap();
+        sim.do_step(k as f64 * COMM, COMM).unwrap();
+    }
+}
+
+fn pulse(k: usize) -> (f64, f64) {
+    (-2000.0 * (k as f64 * 0.3).sin().abs(), 0.0)
+}
+
+#[test]
+fn force_steps_equal_the_library_loop_bit_for_bit() {
+    let mut sim = initialised(2);
+    let model = sim.model().unwrap().clone();
+    let mut state = sim.solver_state().unwrap().clone();
+    let (nodes, weights) = sim
+        .patch()
+        .map(|(n, w, _)| (n.to_vec(), w.to_vec()))
+        .unwrap();
+    assert!((weights.iter().sum::<f64>() - 1.0).abs() < 1e-12);
+    let dt = model.dt();
+    assert_eq!(dt, 1e-6, "mass scaling makes the step exactly the target");
+    let per = (COMM / dt).round() as usize;
+    run(&mut sim, 0, 6, pulse);
+    // The library by hand: the same model, the same held force on the patch.
+    let mut scratch = model.scratch();
+    for k in 0..6 {
+        let fy = pulse(k).0;
+        for _ in 0..per {
+            let fe = scratch.external_mut();
+            fe.fill([0.0; 3]);
+            for (&n, &w) in nodes.iter().zip(&weights) {
+                fe[n as usize][1] += w * fy;
+            }
+            model.step(&mut state, &mut scratch).unwrap();
+        }
+    }
+    let s = sim.solver_state().unwrap();
+    assert_eq!(s.step, 6 * per as u64);
+    assert_eq!(s, &state, "facade and library differ");
+    // Outputs: patch velocity is the weighted mean of the library's velocities.
+    let mut v = 0.0;
+    for (&n, &w) in nodes.iter().zip(&weights) {
+        v += w * state.velocity[n as usize][1];
+    }
+    assert_eq!(sim.get_real(vr::IMPACT_VELOCITY[1]).unwrap(), v);
+    assert!(v < 0.0, "pushed towards −y: {v}");
+    // Momentum: Σ m v_y equals the leapfrog impulse Σ Δt_v F (first step half).
+    let p: f64 = model
+        .mass()
+        .iter()
+        .zip(&state.velocity)
+        .map(|(m, v)| m * v[1])
+        .sum();
+    let mut imp = 0.0;
+    for k in 0..6 {
+        imp += pulse(k).0 * dt * per as f64;
+    }
+    imp -= 0.5 * dt * pulse(0).0;
+    assert!((p - imp).abs() < 1e-9 * imp.abs(), "{p} vs {imp}");
+    assert_eq!(sim.get_real(vr::TIME_STEP).unwrap(), 1e-6);
+    assert!(sim.get_real(vr::ENERGY_ERROR).unwrap() < 1e-6);
+    assert!((sim.get_real(vr::SOLVER_TIME).unwrap() - 6.0 * COMM).abs() < 1e-15);
+}
+
+#[test]
+fn blast_steps_equal_the_library_wave_and_restores_are_bit_identical() {
+    let mut sim = initialised(1);
+    let model = sim.model().unwrap().clone();
+    let wave = sim.wave().unwrap().clone();
+    let mut state = sim.solver_state().unwrap().clone();
+    let p0 = 2.0e4;
+    let blast = |_k: usize| (0.0, p0);
+    run(&mut sim, 0, 3, blast);
+    let snap = sim.get_fmu_state().unwrap();
+    let bytes = snap.to_bytes().unwrap();
+    run(&mut sim, 3, 3, blast);
+    // Library: the same wave with a constant table history from τ = 0.
+    let table = PressureHistory::table(vec![(0.0, p0), (1.0, p0)]).unwrap();
+    let mut scratch = model.scratch();
+    let steps = (6.0 * COMM / model.dt()).round() as u64;
+    model
+        .run(&mut state, &mut scratch, steps, |t, f| {
+            wave.apply_with(t, |tau| table.value(tau), f)
+        })
+        .unwrap();
+    assert_eq!(
+        sim.solver_state().unwrap(),
+        &state,
+        "facade and library differ"
+    );
+    let pmax = sim.get_real(vr::MAX_BRAIN_PRESSURE).unwrap();
+    assert!(pmax > 0.0, "blast compresses the brain: {pmax}");
+    let after = sim.get_fmu_state().unwrap();
+    // Restore in place, rerun: identical.
+    sim.set_fmu_state(&snap).unwrap();
+    assert_eq!(sim.time(), 3.0 * COMM);
+    run(&mut sim, 3, 3, blast);
+    assert_eq!(sim.get_fmu_state().unwrap(), after);
+    // Deserialise in a fresh instance that was never initialised: it rebuilds the model.
+    let mut other = HeadSimulation::new("other", None);
+    let s = other.deserialize_fmu_state(&bytes).unwrap();
+    other.set_fmu_state(&s).unwrap();
+    assert_eq!(other.state(), FmiState::StepComplete);
+    run(&mut other, 3, 3, blast);
+    assert_eq!(other.get_fmu_state().unwrap(), after);
+    // Truncated and corrupted blobs.
+    for cut in [0, 10, bytes.len() / 2, bytes.len() - 1] {
+        let e = Snapshot::from_bytes(&bytes[..cut]).unwrap_err();
+        assert!(matches!(e, CosimError::Snapshot(_)), "{e}");
+    }
+    let mut bad = bytes.clone();
+    let mid = bad.len() / 2;
+    bad[mid] ^= 1;
+    assert!(Snapshot::from_bytes(&bad)
+        .unwrap_err()
+        .to_string()
+        .contains("checksum"));
+    let e = other.deserialize_fmu_state(&bytes[..100]).unwrap_err();
+    assert!(e.to_string().contains("truncated"), "{e}");
+    assert_eq!(other.state(), FmiState::Error);
+}
+
+#[test]
+fn state_machine_and_setter_errors() {
+    let mut sim = HeadSimulation::new("t", None);
+    // Getters are not allowed before initialisation mode.
+    let e = sim.get_real(vr::ELEMENT_SIZE).unwrap_err();
+    assert!(e.to_string().contains("illegal call sequence"), "{e}");
+    assert_eq!(sim.state(), FmiState::Error);
+    // After Error: setters and DoStep refused, Reset works.
+    assert!(sim.set_reals(&[(vr::ELEMENT_SIZE, H)]).is_err());
+    assert!(sim.do_step(0.0, 1e-4).is_err());
+    sim.reset().unwrap();
+    assert_eq!(sim.state(), FmiState::Instantiated);
+    // Setter errors: nothing applied, Error state.
+    for (vals, what) in [
+        (vec![(vr::ELEMENT_SIZE, 0.01), (999, 1.0)], "unknown"),
+        (
+            vec![(vr::ELEMENT_SIZE, 0.01), (vr::FORCE[0], f64::NAN)],
+            "finite",
+        ),
+        (
+            vec![(vr::ELEMENT_SIZE, 0.01), (vr::FORCE[0], f64::INFINITY)],
+            "finite",
+        ),
+        (
+            vec![(vr::ELEMENT_SIZE, 0.01), (vr::HEAD_POSITION[0], 1.0)],
+            "output",
+        ),
+        (vec![(vr::ELEMENT_SIZE, 1.0)], "outside"),
+    ] {
+        sim.reset().unwrap();
+        let e = sim.set_reals(&vals).unwrap_err();
+        assert!(e.to_string().contains(what), "{what}: {e}");
+        assert_eq!(e.status(), Status::Error);
+        assert_eq!(sim.state(), FmiState::Error);
+        sim.reset().unwrap();
+        sim.enter_initialization_mode().unwrap();
+        assert_eq!(
+            sim.get_real(vr::ELEMENT_SIZE).unwrap(),
+            0.006,
+            "{what}: not applied"
+        );
+    }
+    sim.reset().unwrap();
+    assert!(sim.set_integers(&[(vr::MESH_METHOD, 2)]).is_err());
+    sim.reset().unwrap();
+    assert!(sim.set_strings(&[(vr::LABEL_VOLUME + 1, "x")]).is_err());
+    // A missing user label volume: Error naming the path at exit of initialisation.
+    sim.reset().unwrap();
+    sim.set_strings(&[(vr::LABEL_VOLUME, "/nonexistent/labels.nii.gz")])
+        .unwrap();
+    sim.enter_initialization_mode().unwrap();
+    let e = sim.exit_initialization_mode().unwrap_err();
+    assert!(e.to_string().contains("/nonexistent/labels.nii.gz"), "{e}");
+    assert_eq!(sim.state(), FmiState::Error);
+    // A missing resources folder.
+    let mut r = HeadSimulation::new("r", Some("/nonexistent/resources".into()));
+    r.enter_initialization_mode().unwrap();
+    let e = r.exit_initialization_mode().unwrap_err();
+    assert!(
+        e.to_string()
+            .contains("/nonexistent/resources/structures.json"),
+        "{e}"
+    );
+}
+
+#[test]
+fn do_step_checks_and_solver_failure_is_a_discard() {
+    let mut sim = initialised(2);
+    let good = sim.get_fmu_state().unwrap();
+    // A fixed parameter after initialisation: error; a restore recovers.
+    let e = sim.set_reals(&[(vr::ELEMENT_SIZE, 0.01)]).unwrap_err();
+    assert!(e.to_string().contains("fixed parameter"), "{e}");
+    assert_eq!(sim.state(), FmiState::Error);
+    sim.set_fmu_state(&good).unwrap();
+    assert_eq!(sim.get_real(vr::ELEMENT_SIZE).unwrap(), H);
+    for (t, h, what) in [
+        (1e-3, 1e-4, "not the instance's time"),
+        (0.0, 0.0, "> 0"),
+        (0.0, -1e-4, "> 0"),
+        (0.0, f64::NAN, "> 0"),
+        (0.0, 0.02, "stop time"),
+    ] {
+        let e = sim.do_step(t, h).unwrap_err();
+        assert!(e.to_string().contains(what), "{what}: {e}");
+        assert_eq!(sim.state(), FmiState::Error);
+        sim.set_fmu_state(&good).unwrap();
+        assert_eq!(sim.state(), FmiState::StepComplete);
+    }
+    // Jitter of 1e-12 s in the communication point and the step size is accepted.
+    let mut t = 0.0;
+    for k in 0..4 {
+        let jitter = if k % 2 == 0 { 1e-12 } else { -1e-12 };
+        sim.do_step(t + jitter, COMM - jitter).unwrap();
+        t += COMM;
+    }
+    assert_eq!(sim.solver_state().unwrap().step, 200);
+    // Variable step sizes, also below one solver step: the solver time rounds down.
+    sim.do_step(t, 0.4e-6).unwrap();
+    assert_eq!(sim.solver_state().unwrap().step, 200);
+    t += 0.4e-6;
+    sim.do_step(t, 0.7e-6).unwrap();
+    t += 0.7e-6;
+    assert_eq!(sim.solver_state().unwrap().step, 201);
+    let before = sim.outputs().head_velocity;
+    // A crushing force inverts elements: Discard, terminate requested, outputs kept.
+    sim.set_reals(&[(vr::FORCE[1], -1e10)]).unwrap();
+    let e = sim.do_step(t, 1e-4).unwrap_err();
+    assert_eq!(e.status(), Status::Discard, "{e}");
+    assert_eq!(sim.state(), FmiState::StepFailed);
+    assert!(sim.terminate_requested());
+    assert_eq!(sim.last_successful_time(), t);
+    assert_eq!(sim.outputs().head_velocity, before);
+    assert_eq!(sim.get_real(vr::HEAD_VELOCITY[0]).unwrap(), before[0]);
+    // Roll back: continues.
+    sim.set_fmu_state(&good).unwrap();
+    sim.do_step(0.0, COMM).unwrap();
+    sim.terminate().unwrap();
+    assert_eq!(sim.state(), FmiState::Terminated);
+}
+
+#[test]
+fn instances_in_threads_agree_for_any_thread_count() {
+    let outs: Vec<_> = [1, 3]
+        .into_iter()
+        .map(|threads| {
+            std::thread::spawn(move || {
+                let mut sim = initialised(threads);
+                run(&mut sim, 0, 4, pulse);
+                (sim.solver_state().unwrap().clone(), *sim.outputs())
+            })
+        })
+        .collect::<Vec<_>>()
+        .into_iter()
+        .map(|h| h.join().unwrap())
+        .collect();
+    assert!(outs[0] == outs[1], "1 and 3 threads differ");
+}
