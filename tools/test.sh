@@ -11,6 +11,9 @@ echo "== cargo fmt --check"
 cargo fmt --all -- --check
 echo "== cargo clippy"
 cargo clippy --workspace --all-targets -- -D warnings
+echo "== HeadModel.fmu (target/fmu/HeadModel.fmu, used by the C-host and fmpy tests)"
+cargo run -p headmodel-fmu --release
+cargo build --release --example cosim_reference
 echo "== cargo test (including the ignored, input-dependent tests)"
 HEADMODEL_INPUTS="$PWD/build/inputs" cargo test --workspace -- --include-ignored
 echo "== pytest"
