@@ -12,6 +12,7 @@ pub mod anatomy;
 pub mod cosim;
 pub mod geom;
 pub mod image;
+pub mod injury;
 pub mod material;
 pub mod mesh;
 pub mod plot;
