@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{46d10c07-6aef-d522-19d9-652837e1eee1}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{4d79ffac-fc30-f2de-6c78-726d46331f61}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="HeadModel" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
@@ -98,116 +98,148 @@
       <String start=""/>
     </ScalarVariable>
     <!-- index 16 -->
+    <ScalarVariable name="injury.pressureThreshold" valueReference="16" description="Pressure above which a brain element counts as injured (compression; Zhang et al. 2004)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="Pa" min="1.0" max="1000000000.0" start="173000.0"/>
+    </ScalarVariable>
+    <!-- index 17 -->
+    <ScalarVariable name="injury.strainThreshold" valueReference="17" description="Maximum principal (Green-Lagrange) strain above which a brain element counts as injured (Margulies et al. 1992)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="1" min="1e-6" max="10.0" start="0.05"/>
+    </ScalarVariable>
+    <!-- index 18 -->
+    <ScalarVariable name="injury.vonMisesThreshold" valueReference="18" description="Von Mises stress above which a brain element counts as injured (Kang et al. 1997)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="Pa" min="1.0" max="1000000000.0" start="11000.0"/>
+    </ScalarVariable>
+    <!-- index 19 -->
+    <ScalarVariable name="injury.sampleInterval" valueReference="19" description="Solver steps between samples of the injury metrics (at step counts divisible by it)" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="1" max="1000000" start="10"/>
+    </ScalarVariable>
+    <!-- index 20 -->
     <ScalarVariable name="impact.force.x" valueReference="20" description="Impact force x on the patch, held over the communication step" causality="input" variability="continuous" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <!-- index 17 -->
+    <!-- index 21 -->
     <ScalarVariable name="impact.force.y" valueReference="21" description="Impact force y on the patch" causality="input" variability="continuous" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <!-- index 18 -->
+    <!-- index 22 -->
     <ScalarVariable name="impact.force.z" valueReference="22" description="Impact force z on the patch" causality="input" variability="continuous" initial="exact">
       <Real unit="N" start="0.0"/>
     </ScalarVariable>
-    <!-- index 19 -->
+    <!-- index 23 -->
     <ScalarVariable name="blast.overpressure" valueReference="23" description="Incident overpressure at the wave&apos;s reference plane (through the most upstream node); a facet at distance d sees p(t - d/c)" causality="input" variability="continuous" initial="exact">
       <Real unit="Pa" start="0.0"/>
     </ScalarVariable>
-    <!-- index 20 -->
+    <!-- index 24 -->
     <ScalarVariable name="head.acceleration.x" valueReference="30" description="Skull CG acceleration x (mass-weighted, last solver step)" causality="output" variability="continuous">
       <Real unit="m/s2"/>
     </ScalarVariable>
-    <!-- index 21 -->
+    <!-- index 25 -->
     <ScalarVariable name="head.acceleration.y" valueReference="31" description="Skull CG acceleration y" causality="output" variability="continuous">
       <Real unit="m/s2"/>
     </ScalarVariable>
-    <!-- index 22 -->
+    <!-- index 26 -->
     <ScalarVariable name="head.acceleration.z" valueReference="32" description="Skull CG acceleration z" causality="output" variability="continuous">
       <Real unit="m/s2"/>
     </ScalarVariable>
-    <!-- index 23 -->
+    <!-- index 27 -->
     <ScalarVariable name="head.velocity.x" valueReference="33" description="Skull CG velocity x (leapfrog half step before the solver time)" causality="output" variability="continuous">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 24 -->
+    <!-- index 28 -->
     <ScalarVariable name="head.velocity.y" valueReference="34" description="Skull CG velocity y" causality="output" variability="continuous">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 25 -->
+    <!-- index 29 -->
     <ScalarVariable name="head.velocity.z" valueReference="35" description="Skull CG velocity z" causality="output" variability="continuous">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 26 -->
+    <!-- index 30 -->
     <ScalarVariable name="head.position.x" valueReference="36" description="Skull CG position x (RAS)" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 27 -->
+    <!-- index 31 -->
     <ScalarVariable name="head.position.y" valueReference="37" description="Skull CG position y" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 28 -->
+    <!-- index 32 -->
     <ScalarVariable name="head.position.z" valueReference="38" description="Skull CG position z" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 29 -->
+    <!-- index 33 -->
     <ScalarVariable name="impact.position.x" valueReference="39" description="Force-patch position x (weighted average of its nodes)" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 30 -->
+    <!-- index 34 -->
     <ScalarVariable name="impact.position.y" valueReference="40" description="Force-patch position y" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 31 -->
+    <!-- index 35 -->
     <ScalarVariable name="impact.position.z" valueReference="41" description="Force-patch position z" causality="output" variability="continuous">
       <Real unit="m"/>
     </ScalarVariable>
-    <!-- index 32 -->
+    <!-- index 36 -->
     <ScalarVariable name="impact.velocity.x" valueReference="42" description="Force-patch velocity x (weighted average)" causality="output" variability="continuous">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 33 -->
+    <!-- index 37 -->
     <ScalarVariable name="impact.velocity.y" valueReference="43" description="Force-patch velocity y" causality="output" variability="continuous">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 34 -->
+    <!-- index 38 -->
     <ScalarVariable name="impact.velocity.z" valueReference="44" description="Force-patch velocity z" causality="output" variability="continuous">
       <Real unit="m/s"/>
     </ScalarVariable>
-    <!-- index 35 -->
+    <!-- index 39 -->
     <ScalarVariable name="brain.maxPressure" valueReference="45" description="Maximum pressure -tr(sigma)/3 over the brain elements (last force evaluation)" causality="output" variability="continuous">
       <Real unit="Pa"/>
     </ScalarVariable>
-    <!-- index 36 -->
+    <!-- index 40 -->
     <ScalarVariable name="brain.minPressure" valueReference="46" description="Minimum pressure over the brain elements (negative: tension)" causality="output" variability="continuous">
       <Real unit="Pa"/>
     </ScalarVariable>
-    <!-- index 37 -->
+    <!-- index 41 -->
     <ScalarVariable name="solver.timeStep" valueReference="47" description="Solver time step dt" causality="output" variability="continuous">
       <Real unit="s"/>
     </ScalarVariable>
-    <!-- index 38 -->
+    <!-- index 42 -->
     <ScalarVariable name="solver.addedMass" valueReference="48" description="Mass added by mass scaling, percent of the unscaled mass" causality="output" variability="continuous">
       <Real unit="%"/>
     </ScalarVariable>
-    <!-- index 39 -->
+    <!-- index 43 -->
     <ScalarVariable name="solver.energyError" valueReference="49" description="Energy balance error |K + W_int - W_ext - K0| / max term" causality="output" variability="continuous">
       <Real unit="%"/>
     </ScalarVariable>
-    <!-- index 40 -->
+    <!-- index 44 -->
     <ScalarVariable name="solver.steps" valueReference="50" description="Solver steps taken since the start (saturates at 2^31 - 1)" causality="output" variability="discrete">
       <Integer/>
     </ScalarVariable>
-    <!-- index 41 -->
+    <!-- index 45 -->
     <ScalarVariable name="solver.time" valueReference="51" description="Solver time t0 + n dt: the communication time rounded down to whole solver steps (lags by less than dt)" causality="output" variability="continuous">
       <Real unit="s"/>
+    </ScalarVariable>
+    <!-- index 46 -->
+    <ScalarVariable name="injury.pressureInjuredVolume" valueReference="52" description="Cumulative brain volume whose pressure exceeded injury.pressureThreshold" causality="output" variability="continuous">
+      <Real unit="%"/>
+    </ScalarVariable>
+    <!-- index 47 -->
+    <ScalarVariable name="injury.strainInjuredVolume" valueReference="53" description="Cumulative brain volume whose maximum principal strain exceeded injury.strainThreshold" causality="output" variability="continuous">
+      <Real unit="%"/>
+    </ScalarVariable>
+    <!-- index 48 -->
+    <ScalarVariable name="injury.vonMisesInjuredVolume" valueReference="54" description="Cumulative brain volume whose von Mises stress exceeded injury.vonMisesThreshold" causality="output" variability="continuous">
+      <Real unit="%"/>
+    </ScalarVariable>
+    <!-- index 49 -->
+    <ScalarVariable name="injury.peakMPS" valueReference="55" description="Largest running peak maximum principal strain over the brain elements" causality="output" variability="continuous">
+      <Real unit="1"/>
+    </ScalarVariable>
+    <!-- index 50 -->
+    <ScalarVariable name="injury.csdm15" valueReference="56" description="CSDM15: fraction of the brain volume whose running peak MPS is above 0.15" causality="output" variability="continuous">
+      <Real unit="1"/>
     </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
-      <Unknown index="20"/>
-      <Unknown index="21"/>
-      <Unknown index="22"/>
-      <Unknown index="23"/>
       <Unknown index="24"/>
       <Unknown index="25"/>
       <Unknown index="26"/>
@@ -226,12 +258,17 @@
       <Unknown index="39"/>
       <Unknown index="40"/>
       <Unknown index="41"/>
+      <Unknown index="42"/>
+      <Unknown index="43"/>
+      <Unknown index="44"/>
+      <Unknown index="45"/>
+      <Unknown index="46"/>
+      <Unknown index="47"/>
+      <Unknown index="48"/>
+      <Unknown index="49"/>
+      <Unknown index="50"/>
     </Outputs>
     <InitialUnknowns>
-      <Unknown index="20"/>
-      <Unknown index="21"/>
-      <Unknown index="22"/>
-      <Unknown index="23"/>
       <Unknown index="24"/>
       <Unknown index="25"/>
       <Unknown index="26"/>
@@ -250,6 +287,15 @@
       <Unknown index="39"/>
       <Unknown index="40"/>
       <Unknown index="41"/>
+      <Unknown index="42"/>
+      <Unknown index="43"/>
+      <Unknown index="44"/>
+      <Unknown index="45"/>
+      <Unknown index="46"/>
+      <Unknown index="47"/>
+      <Unknown index="48"/>
+      <Unknown index="49"/>
+      <Unknown index="50"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

@@ -1,7 +1,10 @@
 //! The co-simulation facade against the library run directly: the same solver steps,
 //! bit for bit; snapshots; the state machine; errors.
 
+use headmodel::anatomy::StructureTable;
 use headmodel::cosim::{vr, CosimError, FmiState, HeadSimulation, Snapshot, Status};
+use headmodel::injury::{InjuryTracker, Selection, TrackerOptions};
+use headmodel::mesh::{build_mesh, MeshOptions};
 use headmodel::solver::PressureHistory;
 
 const H: f64 = 0.012;
@@ -47,6 +50,18 @@ fn force_steps_equal_the_library_loop_bit_for_bit() {
     run(&mut sim, 0, 6, pulse);
     // The library by hand: the same model, the same held force on the patch.
     let mut scratch = model.scratch();
+    // The injury tracker of the library over the brain of the same mesh, every 10 steps.
+    let table = StructureTable::default_table();
+    let (labels, compartments) = headmodel::anatomy::default_head().unwrap();
+    let (mesh, _) = build_mesh(
+        &labels,
+        Some(&compartments),
+        &table,
+        &MeshOptions::with_element_size(H),
+    )
+    .unwrap();
+    let selection = Selection::brain(&mesh.structure, &table).unwrap();
+    let mut tracker = InjuryTracker::new(&model, selection, TrackerOptions::default()).unwrap();
     for k in 0..6 {
         let fy = pulse(k).0;
         for _ in 0..per {
@@ -56,8 +71,27 @@ fn force_steps_equal_the_library_loop_bit_for_bit() {
                 fe[n as usize][1] += w * fy;
             }
             model.step(&mut state, &mut scratch).unwrap();
+            if state.step % 10 == 0 {
+                tracker.update(&model, &state, &scratch).unwrap();
+            }
         }
     }
+    let sum = tracker.summary();
+    assert_eq!(
+        sim.get_real(vr::INJURED_PRESSURE).unwrap(),
+        sum.pressure.percent
+    );
+    assert_eq!(
+        sim.get_real(vr::INJURED_STRAIN).unwrap(),
+        sum.strain.percent
+    );
+    assert_eq!(
+        sim.get_real(vr::INJURED_VON_MISES).unwrap(),
+        sum.von_mises.percent
+    );
+    assert_eq!(sim.get_real(vr::PEAK_MPS).unwrap(), sum.max_strain);
+    assert_eq!(sim.get_real(vr::CSDM15).unwrap(), sum.csdm[0]);
+    assert!(sum.max_strain > 0.0 && sum.samples == 6 * per as u64 / 10);
     let s = sim.solver_state().unwrap();
     assert_eq!(s.step, 6 * per as u64);
     assert_eq!(s, &state, "facade and library differ");

@@ -34,10 +34,15 @@
 //! Σ (f^ext − f^int) / Σ m at the last step's force evaluation; the patch's weighted
 //! position and velocity Σ w (X + u), Σ w v; max/min over the brain elements of
 //! p = −tr σ / 3 from the last force evaluation; Δt, added mass (%), energy balance error
-//! (%), step count.
+//! (%), step count; from [`crate::injury::InjuryTracker`] over the brain (sampled after every
+//! solver step whose count is divisible by `injury.sampleInterval`, with the thresholds of
+//! the parameters): cumulative injured volume (%) by pressure, maximum principal strain and
+//! von Mises stress, the peak MPS and CSDM15. (Sensor pressures wait for the injury
+//! module's sensors.)
 //!
 //! **Snapshots** ([`Snapshot`]): everything that evolves (state-machine state, parameters,
-//! inputs, times, the solver state, the input history, the outputs), serde; as bytes with a
+//! inputs, times, the solver state, the input history, the injury tracker's state, the
+//! outputs), serde; as bytes with a
 //! header: magic `HMFMUST\0`, format version (u32 LE), the instantiation token, the payload
 //! length (u64 LE), JSON payload (exact float round trip), FNV-1a checksum (u64 LE). A
 //! truncated or altered blob is refused. Restoring a snapshot whose parameters differ from
@@ -50,8 +55,10 @@ use serde::{Deserialize, Serialize};
 use super::fsm::{allowed, FmiFunction, FmiState, Status};
 use super::variables::{self, vr, Causality, Start, VarType, Variable};
 use super::CosimError;
+use crate::anatomy::inspect::BRAIN_KEYS;
 use crate::anatomy::{self, StructureTable};
 use crate::image::{read_labels, LabelVolume};
+use crate::injury::{self, InjuryState, InjuryTracker, Selection, Thresholds, TrackerOptions};
 use crate::material::MaterialLibrary;
 use crate::mesh::{build_mesh, Merge, MeshOptions};
 use crate::solver::{
@@ -64,20 +71,9 @@ use crate::solver::{
 pub const COMM_TOLERANCE_STEPS: f64 = 1e-3;
 
 /// Snapshot format version (bump when [`Snapshot`] changes).
-pub const SNAPSHOT_VERSION: u32 = 1;
+pub const SNAPSHOT_VERSION: u32 = 2;
 
 const SNAPSHOT_MAGIC: &[u8; 8] = b"HMFMUST\0";
-
-/// Brain structures (keys of the structure table) for the brain pressure outputs.
-pub const BRAIN_KEYS: [&str; 7] = [
-    "cerebrum_grey_matter",
-    "cerebellum_grey_matter",
-    "cerebrum_white_matter",
-    "cerebellum_white_matter",
-    "medulla",
-    "midbrain",
-    "pons",
-];
 
 /// Skull structures for the head kinematics outputs.
 pub const SKULL_KEYS: [&str; 2] = ["skull_table", "skull_diploe"];
@@ -107,6 +103,10 @@ pub struct Parameters {
     pub threads: i32,
     /// User label volume path ("" = default head).
     pub label_volume: String,
+    /// Injury thresholds: pressure (Pa), strain, von Mises (Pa).
+    pub thresholds: [f64; 3],
+    /// Solver steps between injury samples.
+    pub injury_sample_interval: i32,
 }
 
 fn start_real(vr: u32) -> f64 {
@@ -141,6 +141,12 @@ impl Default for Parameters {
             mass_scaling_target: start_real(vr::MASS_SCALING_TARGET),
             threads: start_int(vr::THREADS),
             label_volume: String::new(),
+            thresholds: [
+                start_real(vr::PRESSURE_THRESHOLD),
+                start_real(vr::STRAIN_THRESHOLD),
+                start_real(vr::VON_MISES_THRESHOLD),
+            ],
+            injury_sample_interval: start_int(vr::INJURY_SAMPLE_INTERVAL),
         }
     }
 }
@@ -181,6 +187,12 @@ pub struct Outputs {
     pub steps: u64,
     /// Solver time (s).
     pub solver_time: f64,
+    /// Cumulative injured brain volume (%) by pressure, strain, von Mises.
+    pub injured_percent: [f64; 3],
+    /// Peak MPS.
+    pub peak_mps: f64,
+    /// CSDM15 (fraction).
+    pub csdm15: f64,
 }
 
 /// Everything that evolves in an instance (module doc), restorable bit-identically.
@@ -195,6 +207,8 @@ pub struct Snapshot {
     solver: Option<SolverState>,
     /// (solver time from which the value holds, overpressure Pa), ascending times.
     pressure_history: Vec<(f64, f64)>,
+    /// The injury tracker's running values.
+    injury: Option<InjuryState>,
     outputs: Outputs,
     terminate_requested: bool,
     last_successful_time: f64,
@@ -303,6 +317,8 @@ struct Built {
     site: [f64; 3],
     wave: IncidentWave,
     added_mass_percent: f64,
+    /// Injury metrics over the brain (None when the mesh has no brain elements).
+    tracker: Option<InjuryTracker>,
 }
 
 /// One co-simulation instance (module doc).
@@ -335,6 +351,7 @@ fn fresh_snapshot() -> Snapshot {
         time: 0.0,
         solver: None,
         pressure_history: Vec::new(),
+        injury: None,
         outputs: Outputs::default(),
         terminate_requested: false,
         last_successful_time: 0.0,
@@ -502,9 +519,13 @@ impl HeadSimulation {
     fn initialise(&mut self) -> Result<(), CosimError> {
         let params = self.snap.params.clone();
         self.ensure_built(&params)?;
-        let b = self.built.as_ref().expect("built above");
+        let b = self.built.as_mut().expect("built above");
         let mut state = b.initial.clone();
         state.t0 = self.snap.start_time;
+        self.snap.injury = b.tracker.as_mut().map(|t| {
+            t.reset();
+            t.state().clone()
+        });
         self.snap.solver = Some(state);
         self.snap.pressure_history.clear();
         self.snap.terminate_requested = false;
@@ -674,8 +695,24 @@ impl HeadSimulation {
             patch.nodes.len(),
             wave.loaded_facets()
         ));
+        let tracker = if brain_hex.is_empty() {
+            None
+        } else {
+            let options = TrackerOptions {
+                thresholds: Thresholds::new(p.thresholds[0], p.thresholds[1], p.thresholds[2])
+                    .map_err(|e| CosimError::Setup(format!("injury: {e}")))?,
+                ..TrackerOptions::default()
+            };
+            let selection = Selection::brain(&mesh.structure, &table)
+                .map_err(|e| CosimError::Setup(format!("injury selection: {e}")))?;
+            Some(
+                InjuryTracker::new(&model, selection, options)
+                    .map_err(|e| CosimError::Setup(format!("injury tracker: {e}")))?,
+            )
+        };
         let scratch = model.scratch();
         Ok(Built {
+            tracker,
             params: p.clone(),
             scratch,
             pool,
@@ -801,8 +838,7 @@ impl HeadSimulation {
         }
         let (mut pmax, mut pmin) = (f64::NEG_INFINITY, f64::INFINITY);
         for &e in &b.brain_hex {
-            let st = b.scratch.hex_stress(e as usize);
-            let p = -(st[0] + st[1] + st[2]) / 3.0;
+            let p = injury::metrics::pressure(&b.scratch.hex_stress(e as usize));
             pmax = pmax.max(p);
             pmin = pmin.min(p);
         }
@@ -822,7 +858,23 @@ impl HeadSimulation {
             energy_error_percent: s.energies.balance_error_percent(),
             steps: s.step,
             solver_time: s.time(),
+            injured_percent: [0.0; 3],
+            peak_mps: 0.0,
+            csdm15: 0.0,
         };
+        if let Some(t) = &b.tracker {
+            let sum = t.summary();
+            let o = &mut self.snap.outputs;
+            o.injured_percent = [
+                sum.pressure.percent,
+                sum.strain.percent,
+                sum.von_mises.percent,
+            ];
+            if sum.samples > 0 {
+                o.peak_mps = sum.max_strain;
+            }
+            o.csdm15 = t.csdm(0.15);
+        }
     }
 }
 
@@ -887,6 +939,7 @@ impl HeadSimulation {
         let hist = &self.snap.pressure_history[..];
         let force = self.snap.inputs.force;
         let blast = !hist.is_empty();
+        let every = self.snap.params.injury_sample_interval.max(1) as u64;
         let Built {
             model,
             scratch,
@@ -894,9 +947,10 @@ impl HeadSimulation {
             patch_nodes,
             patch_weights,
             wave,
+            tracker,
             ..
         } = b;
-        let result = pool.install(|| {
+        let result = pool.install(|| -> Result<(), String> {
             for _ in 0..steps {
                 let tn = state.time();
                 let fe = scratch.external_mut();
@@ -910,18 +964,25 @@ impl HeadSimulation {
                 if blast {
                     wave.apply_with(tn, |tau| history_value(hist, tau), fe);
                 }
-                model.step(state, scratch)?;
+                model.step(state, scratch).map_err(|e| e.to_string())?;
+                if let Some(t) = tracker.as_mut() {
+                    if state.step % every == 0 {
+                        t.update(model, state, scratch)
+                            .map_err(|e| format!("injury metrics: {e}"))?;
+                    }
+                }
             }
-            model.check(state, scratch)
+            model.check(state, scratch).map_err(|e| e.to_string())
         });
         if let Err(e) = result {
             self.snap.terminate_requested = true;
             self.snap.last_successful_time = t;
             return Err(CosimError::SolverFailed {
                 from: t,
-                message: e.to_string(),
+                message: e,
             });
         }
+        self.snap.injury = tracker.as_ref().map(|t| t.state().clone());
         self.snap.time = t_end;
         self.snap.last_successful_time = t_end;
         self.update_outputs();
@@ -1026,6 +1087,9 @@ impl HeadSimulation {
             vr::BLAST_SPEED => p.blast_speed = x,
             vr::BLAST_REFLECTION => p.blast_reflection = x,
             vr::MASS_SCALING_TARGET => p.mass_scaling_target = x,
+            vr::PRESSURE_THRESHOLD => p.thresholds[0] = x,
+            vr::STRAIN_THRESHOLD => p.thresholds[1] = x,
+            vr::VON_MISES_THRESHOLD => p.thresholds[2] = x,
             vr::BLAST_PRESSURE => i.blast_pressure = x,
             _ => {
                 for k in 0..3 {
@@ -1054,6 +1118,7 @@ impl HeadSimulation {
                 match r {
                     vr::MESH_METHOD => self.snap.params.mesh_method = x,
                     vr::THREADS => self.snap.params.threads = x,
+                    vr::INJURY_SAMPLE_INTERVAL => self.snap.params.injury_sample_interval = x,
                     _ => {}
                 }
             }
@@ -1113,6 +1178,14 @@ impl HeadSimulation {
             vr::BLAST_SPEED => p.blast_speed,
             vr::BLAST_REFLECTION => p.blast_reflection,
             vr::MASS_SCALING_TARGET => p.mass_scaling_target,
+            vr::PRESSURE_THRESHOLD => p.thresholds[0],
+            vr::STRAIN_THRESHOLD => p.thresholds[1],
+            vr::VON_MISES_THRESHOLD => p.thresholds[2],
+            vr::INJURED_PRESSURE => o.injured_percent[0],
+            vr::INJURED_STRAIN => o.injured_percent[1],
+            vr::INJURED_VON_MISES => o.injured_percent[2],
+            vr::PEAK_MPS => o.peak_mps,
+            vr::CSDM15 => o.csdm15,
             vr::BLAST_PRESSURE => i.blast_pressure,
             vr::MAX_BRAIN_PRESSURE => o.max_brain_pressure,
             vr::MIN_BRAIN_PRESSURE => o.min_brain_pressure,
@@ -1138,6 +1211,7 @@ impl HeadSimulation {
         let res = Self::variable(r, VarType::Integer).map(|_| match r {
             vr::MESH_METHOD => self.snap.params.mesh_method,
             vr::THREADS => self.snap.params.threads,
+            vr::INJURY_SAMPLE_INTERVAL => self.snap.params.injury_sample_interval,
             _ => clamp_i32(self.snap.outputs.steps),
         });
         self.outcome(FmiFunction::GetInteger, res)
@@ -1188,6 +1262,13 @@ impl HeadSimulation {
             }
             // Fresh buffers: the failure records of a failed run must not survive.
             b.scratch = b.model.scratch();
+            match (b.tracker.as_mut(), &s.injury) {
+                (Some(t), Some(st)) => t
+                    .restore(st.clone())
+                    .map_err(|e| CosimError::Snapshot(e.to_string()))?,
+                (Some(t), None) => t.reset(),
+                (None, _) => {}
+            }
         }
         self.snap = s.clone();
         self.event(format!(

@@ -334,6 +334,14 @@ pub mod vr {
     pub const THREADS: u32 = 14;
     /// Path of the user's label volume ("" = default head).
     pub const LABEL_VOLUME: u32 = 15;
+    /// Pressure injury threshold (Pa).
+    pub const PRESSURE_THRESHOLD: u32 = 16;
+    /// Maximum principal strain injury threshold.
+    pub const STRAIN_THRESHOLD: u32 = 17;
+    /// Von Mises injury threshold (Pa).
+    pub const VON_MISES_THRESHOLD: u32 = 18;
+    /// Solver steps between injury samples.
+    pub const INJURY_SAMPLE_INTERVAL: u32 = 19;
     /// Impact force x, y, z (N).
     pub const FORCE: [u32; 3] = [20, 21, 22];
     /// Blast overpressure at the reference plane (Pa).
@@ -362,6 +370,16 @@ pub mod vr {
     pub const STEPS: u32 = 50;
     /// Solver time (s).
     pub const SOLVER_TIME: u32 = 51;
+    /// Cumulative brain volume injured by pressure (%).
+    pub const INJURED_PRESSURE: u32 = 52;
+    /// Cumulative brain volume injured by maximum principal strain (%).
+    pub const INJURED_STRAIN: u32 = 53;
+    /// Cumulative brain volume injured by von Mises stress (%).
+    pub const INJURED_VON_MISES: u32 = 54;
+    /// Peak maximum principal strain over the brain.
+    pub const PEAK_MPS: u32 = 55;
+    /// CSDM15 (fraction of the brain volume).
+    pub const CSDM15: u32 = 56;
 }
 
 /// Every variable of the FMU, in modelDescription.xml order (index = position + 1).
@@ -440,6 +458,25 @@ pub const VARIABLES: &[Variable] = &[
         max: None,
         description: "Path of the user's NIfTI label volume (ids of the structure table); empty = the default head in resources/",
     },
+    param_real!("injury.pressureThreshold", vr::PRESSURE_THRESHOLD, 173e3, "Pa", Some(1.0), Some(1e9),
+        "Pressure above which a brain element counts as injured (compression; Zhang et al. 2004)"),
+    param_real!("injury.strainThreshold", vr::STRAIN_THRESHOLD, 0.05, "1", Some(1e-6), Some(10.0),
+        "Maximum principal (Green-Lagrange) strain above which a brain element counts as injured (Margulies et al. 1992)"),
+    param_real!("injury.vonMisesThreshold", vr::VON_MISES_THRESHOLD, 11e3, "Pa", Some(1.0), Some(1e9),
+        "Von Mises stress above which a brain element counts as injured (Kang et al. 1997)"),
+    Variable {
+        name: "injury.sampleInterval",
+        vr: vr::INJURY_SAMPLE_INTERVAL,
+        ty: VarType::Integer,
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        initial: Initial::Exact,
+        start: Start::Integer(10),
+        unit: None,
+        min: Some(1.0),
+        max: Some(1_000_000.0),
+        description: "Solver steps between samples of the injury metrics (at step counts divisible by it)",
+    },
     input_real!("impact.force.x", vr::FORCE[0], "N", "Impact force x on the patch, held over the communication step"),
     input_real!("impact.force.y", vr::FORCE[1], "N", "Impact force y on the patch"),
     input_real!("impact.force.z", vr::FORCE[2], "N", "Impact force z on the patch"),
@@ -480,6 +517,16 @@ pub const VARIABLES: &[Variable] = &[
     },
     output_real!("solver.time", vr::SOLVER_TIME, "s",
         "Solver time t0 + n dt: the communication time rounded down to whole solver steps (lags by less than dt)"),
+    output_real!("injury.pressureInjuredVolume", vr::INJURED_PRESSURE, "%",
+        "Cumulative brain volume whose pressure exceeded injury.pressureThreshold"),
+    output_real!("injury.strainInjuredVolume", vr::INJURED_STRAIN, "%",
+        "Cumulative brain volume whose maximum principal strain exceeded injury.strainThreshold"),
+    output_real!("injury.vonMisesInjuredVolume", vr::INJURED_VON_MISES, "%",
+        "Cumulative brain volume whose von Mises stress exceeded injury.vonMisesThreshold"),
+    output_real!("injury.peakMPS", vr::PEAK_MPS, "1",
+        "Largest running peak maximum principal strain over the brain elements"),
+    output_real!("injury.csdm15", vr::CSDM15, "1",
+        "CSDM15: fraction of the brain volume whose running peak MPS is above 0.15"),
 ];
 
 /// The variable with value reference `vr` and type `ty`, if any.

@@ -71,7 +71,9 @@ def reference(sig, tmp_path):
 
 OUTPUTS = ["head.acceleration.y", "head.velocity.y", "head.position.y", "impact.position.y",
            "impact.velocity.y", "brain.maxPressure", "brain.minPressure", "solver.timeStep",
-           "solver.energyError", "solver.steps", "solver.time"]
+           "solver.energyError", "solver.steps", "solver.time", "injury.pressureInjuredVolume",
+           "injury.strainInjuredVolume", "injury.vonMisesInjuredVolume", "injury.peakMPS",
+           "injury.csdm15"]
 
 
 def simulate(fmu, sig, calls=None):
@@ -104,6 +106,7 @@ def test_simulation_matches_the_library_run(fmu, kind, tmp_path):
     # Physics sanity: the force pushes the head back, the blast compresses the brain.
     if kind == "force":
         assert res["head.velocity.y"][-1] < 0 and res["impact.velocity.y"].min() < -0.1
+        assert res["injury.peakMPS"][-1] > 0 and np.all(np.diff(res["injury.peakMPS"]) >= 0)
     else:
         assert res["brain.maxPressure"].max() > 1e4
     assert res["solver.steps"][-1] == round(STOP / 1e-6)
