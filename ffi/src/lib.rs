@@ -171,6 +171,9 @@ fn with_instance(
         Ok(Err(e)) => {
             inst.flush();
             let s = e.status();
+            if s >= Status::Error {
+                inst.sim.set_error();
+            }
             inst.logger.log(s, s.category(), &format!("{f}: {e}"));
             s.code()
         }

@@ -454,6 +454,14 @@ impl HeadSimulation {
         self.snap.state = FmiState::Fatal;
     }
 
+    /// Puts the instance into Error unless it is Fatal (the C ABI does so when it refuses
+    /// an argument itself, e.g. a null array).
+    pub fn set_error(&mut self) {
+        if self.snap.state != FmiState::Fatal {
+            self.snap.state = FmiState::Error;
+        }
+    }
+
     /// Checks that `f` is allowed now; otherwise the instance goes to Error.
     pub fn guard(&mut self, f: FmiFunction) -> Result<(), CosimError> {
         if allowed(f, self.snap.state) {
