@@ -3,7 +3,9 @@
 //!
 //! FMU: fmi2SetReal (3 force components) + fmi2DoStep + fmi2GetReal (8 outputs) through the
 //! C ABI of this crate. Library: the same model, `Model::step` with the same patch load
-//! written into the external forces. Both run the same number of communication steps,
+//! written into the external forces and the same injury tracker sampled every 10 steps
+//! (the FMU's default `injury.sampleInterval`), so that the difference is the FMU layer:
+//! the C ABI, the state checks, the input history and the outputs. Both run the same number of communication steps,
 //! alternating in rounds so that machine noise hits both; the overhead printed is
 //! (t_FMU − t_library) / t_library per DoStep.
 //!
@@ -12,7 +14,10 @@
 use std::ffi::CString;
 use std::time::Instant;
 
+use headmodel::anatomy::{default_head, StructureTable};
 use headmodel::cosim::{instantiation_token, vr, HeadSimulation};
+use headmodel::injury::{InjuryTracker, Selection, TrackerOptions};
+use headmodel::mesh::{build_mesh, MeshOptions};
 use HeadModel::*;
 
 fn main() {
@@ -20,7 +25,7 @@ fn main() {
         .nth(1)
         .map_or(0.012, |s| s.parse().expect("element size in m"));
     let comm = 1e-4;
-    let rounds = 5;
+    let rounds = 10;
     let per_round = 5;
     // FMU instance through the C ABI.
     let callbacks = Fmi2CallbackFunctions {
@@ -65,6 +70,17 @@ fn main() {
         .unwrap();
     let mut state = lib.solver_state().unwrap().clone();
     let mut scratch = model.scratch();
+    let table = StructureTable::default_table();
+    let (labels, compartments) = default_head().unwrap();
+    let (mesh, _) = build_mesh(
+        &labels,
+        Some(&compartments),
+        &table,
+        &MeshOptions::with_element_size(h),
+    )
+    .unwrap();
+    let selection = Selection::brain(&mesh.structure, &table).unwrap();
+    let mut tracker = InjuryTracker::new(&model, selection, TrackerOptions::default()).unwrap();
     let pool = rayon::ThreadPoolBuilder::new().build().unwrap();
     let steps = (comm / model.dt()).round() as usize;
     let force_vr = vr::FORCE;
@@ -104,6 +120,9 @@ fn main() {
                         fe[n as usize][1] += w * -1000.0;
                     }
                     model.step(&mut state, &mut scratch).unwrap();
+                    if state.step % 10 == 0 {
+                        tracker.update(&model, &state, &scratch).unwrap();
+                    }
                 }
             }
         });

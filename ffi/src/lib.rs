@@ -1039,3 +1039,32 @@ pub unsafe extern "C" fn fmi2GetStringStatus(
     }
     status_query(c, F::GetStringStatus, kind, |_| None)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn messages_are_printf_safe() {
+        assert_eq!(
+            format_safe("100 % of %s\0x").to_str().unwrap(),
+            "100 %% of %%sx"
+        );
+    }
+
+    #[test]
+    fn categories_filter_all_but_errors() {
+        let l = Logger {
+            callback: None,
+            env: std::ptr::null_mut(),
+            name: CString::new("n").unwrap(),
+            enabled: LOG_CATEGORIES
+                .iter()
+                .map(|c| c.name == "logEvents")
+                .collect(),
+        };
+        assert!(l.enabled("logEvents"));
+        assert!(!l.enabled("logCalls"));
+        assert!(!l.enabled("noSuchCategory"));
+    }
+}
