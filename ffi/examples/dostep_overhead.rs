@@ -6,8 +6,9 @@
 //! written into the external forces and the same injury tracker sampled every 10 steps
 //! (the FMU's default `injury.sampleInterval`), so that the difference is the FMU layer:
 //! the C ABI, the state checks, the input history and the outputs. Both run the same number of communication steps,
-//! alternating in rounds so that machine noise hits both; the overhead printed is
-//! (t_FMU − t_library) / t_library per DoStep.
+//! alternating in rounds so that machine noise hits both; printed are the totals and the
+//! fastest round of each (the least disturbed by other load), and the overhead
+//! (t_FMU − t_library) / t_library per DoStep for both.
 //!
 //! `cargo run -p headmodel-ffi --release --example dostep_overhead`
 
@@ -96,6 +97,7 @@ fn main() {
     ];
     let mut out = [0.0; 8];
     let (mut t_fmu, mut t_lib) = (0.0, 0.0);
+    let (mut best_fmu, mut best_lib) = (f64::INFINITY, f64::INFINITY);
     let mut t = 0.0;
     for _ in 0..rounds {
         let s = Instant::now();
@@ -109,7 +111,9 @@ fn main() {
             }
             t += comm;
         }
-        t_fmu += s.elapsed().as_secs_f64();
+        let dt_fmu = s.elapsed().as_secs_f64();
+        t_fmu += dt_fmu;
+        best_fmu = best_fmu.min(dt_fmu);
         let s = Instant::now();
         pool.install(|| {
             for _ in 0..per_round {
@@ -126,7 +130,9 @@ fn main() {
                 }
             }
         });
-        t_lib += s.elapsed().as_secs_f64();
+        let dt_lib = s.elapsed().as_secs_f64();
+        t_lib += dt_lib;
+        best_lib = best_lib.min(dt_lib);
     }
     let n = (rounds * per_round) as f64;
     println!(
@@ -139,6 +145,12 @@ fn main() {
         t_fmu / n * 1e3,
         t_lib / n * 1e3,
         100.0 * (t_fmu - t_lib) / t_lib
+    );
+    println!(
+        "fastest round per DoStep: FMU {:.3} ms, library {:.3} ms, overhead {:+.2} %",
+        best_fmu / per_round as f64 * 1e3,
+        best_lib / per_round as f64 * 1e3,
+        100.0 * (best_fmu - best_lib) / best_lib
     );
     // SAFETY: the instance from fmi2Instantiate, freed once.
     unsafe { fmi2FreeInstance(c) };
