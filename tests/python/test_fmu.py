@@ -11,6 +11,7 @@ import io
 import math
 import os
 import subprocess
+import zipfile
 from pathlib import Path
 
 import numpy as np
@@ -91,6 +92,16 @@ def test_validate_fmu_has_no_problems(fmu):
     assert md.coSimulation.canHandleVariableCommunicationStepSize
     names = [v.name for v in md.modelVariables]
     assert "blast.overpressure" in names and "brain.maxPressure" in names
+    # The packaged XML is the committed one (which the Rust tests check against the table).
+    with zipfile.ZipFile(fmu) as z:
+        packaged = z.read("modelDescription.xml").decode()
+        assert set(z.namelist()) >= {"binaries/linux64/HeadModel.so", "documentation/index.html",
+                                     "resources/default_head.nii.gz", "resources/materials.json",
+                                     "resources/structures.json",
+                                     "resources/default_head_compartments.nii.gz"}
+        html = z.read("documentation/index.html").decode()
+    assert packaged == (ROOT / "modeldescription" / "modelDescription.xml").read_text()
+    assert all(f"<code>{n}</code>" in html for n in names)
 
 
 @pytest.mark.parametrize("kind", ["force", "blast"])
