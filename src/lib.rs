@@ -16,4 +16,5 @@ pub mod injury;
 pub mod material;
 pub mod mesh;
 pub mod plot;
+pub mod scenario;
 pub mod solver;

@@ -28,8 +28,13 @@
 //! step Δt_e = L_e / c_e (s), c = sqrt((K + 4G/3)/ρ) from the material, L the characteristic
 //! length ([`hex8::characteristic_length`]: V/A_max capped by the Flanagan–Belytschko
 //! eigenvalue bound; [`tet4::characteristic_length`]: the smallest altitude); Δt = safety ·
-//! min_e Δt_e unless given. The step is fixed for a run; [`Model::stable_time_step`] gives the
-//! current one of a deformed state.
+//! min_e Δt_e unless given. [`Model::stable_time_step`] gives the step of a deformed state;
+//! [`Model::update_time_step`] (between chunks of steps) lowers Δt to safety × that step
+//! when the mesh has deformed enough, and [`Model::set_time_step`] sets it. Time stays
+//! exact: each change starts a constant-Δt segment at t_seg (the time reached), and
+//! t_n = t_seg + (n − n_seg) Δt from the integer step counter ([`SolverState::time`]); the
+//! first step of a segment advances the velocities by (Δt_old + Δt)/2 (variable-step
+//! leapfrog), so momentum and the energy account stay exact.
 //!
 //! **Selective mass scaling** ([`SolverConfig::mass_scaling`], as Abaqus/Explicit variable
 //! mass scaling or LS-DYNA DT2MS < 0). With c = sqrt(M/ρ) (M = K + 4G/3) the element step
@@ -47,7 +52,7 @@
 //! **Central difference (leapfrog).** With v^{n−1/2} stored:
 //! a^n = (f^ext,n − f^int,n)/m, v^{n+1/2} = v^{n−1/2} + Δt a^n (Δt/2 on the first step, from
 //! v^0), prescribed velocities overwrite their components, u^{n+1} = u^n + Δt v^{n+1/2};
-//! t_n = t0 + n Δt from the integer counter n.
+//! t_n = t0 + n Δt from the integer counter n (per constant-Δt segment, see above).
 //!
 //! **Energies** (J). Kinetic K^{n+1/2} = ½ Σ m |v^{n+1/2}|²; internal work
 //! W_int += Δt_v v̄ · f^int,n and external work W_ext += Δt_v v̄ · (f^ext,n + r^n), v̄ the mean
@@ -56,6 +61,20 @@
 //! balance error (%) measures round-off and constraint handling. The hourglass energy is the
 //! stored ½ k Σ q² of the hexahedra (part of W_int). W_int includes the work of viscous
 //! (Prony) stresses.
+//!
+//! **Impactor** ([`SolverConfig::impactor`], [`super::contact`]). A rigid impactor with a
+//! pad is stepped inside [`Model::step`]: its contact forces at t_n (from u^n and the last
+//! half-step velocities) join the external forces of the nodes, it is advanced by the same
+//! leapfrog, and its state ([`super::ImpactorState`]: position, velocity, contact force) is
+//! [`SolverState::impactor`], so a serde snapshot of the state carries it. The contact work
+//! is kept out of W_ext: the energy balance reads K + K_imp + W_int + W_pad = W_ext + K0 +
+//! K0_imp, W_pad the work absorbed by the pad ([`Energies::pad_work`]).
+//!
+//! **Bulk viscosity** ([`SolverConfig::bulk_viscosity`], off by default). Elements in
+//! compression get the extra pressure q = ρ L (Q2 L ε̇_v² − Q1 c ε̇_v), ε̇_v = tr L < 0
+//! ([`BulkViscosity`]); it enters the nodal forces as −q ∂V/∂x_I, so its work is part of
+//! W_int and the balance stays exact; its dissipation Σ Δt q (−V ε̇_v) is reported in
+//! [`Energies::bulk_viscous`]. The reported element stresses exclude q.
 //!
 //! **Parallel, deterministic.** Element loops run with rayon over fixed chunks, each element
 //! writing its own block of nodal forces; nodal forces are then gathered in a fixed order
@@ -73,6 +92,7 @@ use nalgebra::Matrix3;
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 
+use super::contact::{Impactor, ImpactorState};
 use super::error::{invalid, ElementKind, SolverError};
 use super::{hex8, tet4};
 use crate::material::tensor::{to_sym6, Sym6};
@@ -156,6 +176,34 @@ pub struct SolverConfig {
     pub constraints: Vec<VelocityConstraint>,
     /// Selective mass scaling to a target time step (module doc); `None` (default): none.
     pub mass_scaling: Option<MassScaling>,
+    /// A rigid impactor with a pad against the exterior nodes ([`super::contact`]); its
+    /// state is [`SolverState::impactor`]. `None` (default): none.
+    pub impactor: Option<Impactor>,
+    /// Bulk viscosity (module doc); `None` (default): none.
+    pub bulk_viscosity: Option<BulkViscosity>,
+}
+
+/// Linear + quadratic bulk viscosity (von Neumann–Richtmyer / LS-DYNA form): in an element
+/// whose volume shrinks (ε̇_v = tr D < 0) the pressure is raised by
+/// q = ρ L (Q2 L ε̇_v² − Q1 c ε̇_v) (Pa), ρ the material density, c its dilatational wave
+/// speed and L the element's reference characteristic length (the one of the stable step);
+/// q = 0 in expansion.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BulkViscosity {
+    /// Linear coefficient Q1 ≥ 0 (LS-DYNA default 0.06).
+    pub linear: f64,
+    /// Quadratic coefficient Q2 ≥ 0 (LS-DYNA default 1.5).
+    pub quadratic: f64,
+}
+
+impl Default for BulkViscosity {
+    /// Q1 = 0.06, Q2 = 1.5.
+    fn default() -> Self {
+        Self {
+            linear: 0.06,
+            quadratic: 1.5,
+        }
+    }
 }
 
 /// Selective (variable) mass scaling parameters: the density of each element whose step
@@ -247,6 +295,8 @@ impl Default for SolverConfig {
             t0: 0.0,
             constraints: Vec::new(),
             mass_scaling: None,
+            impactor: None,
+            bulk_viscosity: None,
         }
     }
 }
@@ -262,25 +312,55 @@ pub struct Energies {
     pub internal: f64,
     /// Stored hourglass energy ½ Σ k q² at the last force evaluation.
     pub hourglass: f64,
-    /// Work of the external forces and of the reactions at prescribed velocities.
+    /// Work of the external forces and of the reactions at prescribed velocities (the
+    /// impactor's contact forces are not in it: see [`Self::pad_work`]).
     pub external: f64,
+    /// Kinetic energy ½ M |V|² of the impactor at the last half step (0 without one).
+    #[serde(default)]
+    pub impactor_kinetic: f64,
+    /// Kinetic energy of the impactor's initial velocity.
+    #[serde(default)]
+    pub initial_impactor_kinetic: f64,
+    /// Work absorbed by the impactor's pad, −(work of the contact forces on the body and
+    /// on the impactor) ([`super::contact`]); stored + dissipated.
+    #[serde(default)]
+    pub pad_work: f64,
+    /// Elastic energy stored in the pad at the last contact evaluation.
+    #[serde(default)]
+    pub pad_stored: f64,
+    /// Energy dissipated by the bulk viscosity (part of [`Self::internal`]), accumulated
+    /// from the element rates Δt q (−V̇) at the last half-step velocities.
+    #[serde(default)]
+    pub bulk_viscous: f64,
 }
 
 impl Energies {
-    /// Energy balance error 100 |K + W_int − W_ext − K0| / max(K, |W_int|, |W_ext|, K0) (%);
-    /// 0 when nothing moved.
+    /// Energy balance error 100 |E| / max(K, |W_int|, |W_ext|, K0, K_imp, K0_imp,
+    /// |W_pad|) (%) with E = K + K_imp + W_int + W_pad − W_ext − K0 − K0_imp (impactor
+    /// terms zero without one); 0 when nothing moved.
     pub fn balance_error_percent(&self) -> f64 {
-        let e = self.kinetic + self.internal - self.external - self.initial_kinetic;
+        let e = self.kinetic + self.impactor_kinetic + self.internal + self.pad_work
+            - self.external
+            - self.initial_kinetic
+            - self.initial_impactor_kinetic;
         let s = self
             .kinetic
             .max(self.internal.abs())
             .max(self.external.abs())
-            .max(self.initial_kinetic);
+            .max(self.initial_kinetic)
+            .max(self.impactor_kinetic)
+            .max(self.initial_impactor_kinetic)
+            .max(self.pad_work.abs());
         if s > 0.0 {
             100.0 * e.abs() / s
         } else {
             0.0
         }
+    }
+
+    /// Energy dissipated by the pad, W_pad − stored (J).
+    pub fn pad_dissipated(&self) -> f64 {
+        self.pad_work - self.pad_stored
     }
 }
 
@@ -288,12 +368,19 @@ impl Energies {
 /// material point states and the energy account.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SolverState {
-    /// Start time t0 (s).
+    /// Start time t0 (s) of the current constant-Δt segment (the run's start time until
+    /// [`Model::set_time_step`] changes the step).
     pub t0: f64,
     /// Time step Δt (s).
     pub dt: f64,
-    /// Completed steps n; the displacement is at t_n = t0 + n Δt.
+    /// Completed steps n; the displacement is at t_n = t0 + (n − segment_start) Δt.
     pub step: u64,
+    /// Step count at which the current constant-Δt segment began (0 for a single segment).
+    #[serde(default)]
+    pub segment_start: u64,
+    /// Time step of the previous segment (s); used on the first step of a new segment.
+    #[serde(default)]
+    pub previous_dt: f64,
     /// Nodal displacement u = x − X at t_n (m).
     pub displacement: Vec<[f64; 3]>,
     /// Nodal velocity (m/s): v^0 at t0 before the first step (set it for an initial
@@ -305,12 +392,17 @@ pub struct SolverState {
     pub tet_points: Vec<PointState>,
     /// Energy account.
     pub energies: Energies,
+    /// State of the impactor ([`SolverConfig::impactor`]): position, velocity, contact
+    /// force; `None` without one.
+    #[serde(default)]
+    pub impactor: Option<ImpactorState>,
 }
 
 impl SolverState {
-    /// Time t_n = t0 + n Δt (s) of the displacement.
+    /// Time t_n = t0 + (n − segment_start) Δt (s) of the displacement: exact multiples
+    /// of Δt from the start of the current constant-Δt segment (integer counter).
     pub fn time(&self) -> f64 {
-        self.t0 + self.step as f64 * self.dt
+        self.t0 + (self.step - self.segment_start) as f64 * self.dt
     }
 }
 
@@ -332,6 +424,8 @@ const NO_FAIL: Fail = Fail {
 struct ElemRecord {
     fail: Fail,
     stress: Sym6,
+    /// Bulk-viscous dissipation Δt q (−V̇) of the last step (J).
+    bulk: f64,
 }
 
 /// Buffers reused by every step (allocated once by [`Model::scratch`]; not part of the state).
@@ -344,7 +438,11 @@ pub struct Scratch {
     elem: Vec<ElemRecord>,
     tet_volume: Vec<f64>,
     slot_volume: Vec<f64>,
-    node_energy: Vec<[f64; 3]>,
+    node_energy: Vec<[f64; 4]>,
+    /// Contact force of each impactor candidate node (N).
+    contact_candidate: Vec<[f64; 3]>,
+    /// Contact force per node (N); empty without an impactor.
+    contact: Vec<[f64; 3]>,
 }
 
 impl Scratch {
@@ -371,6 +469,10 @@ impl Scratch {
     pub fn hex_hourglass_energy(&self) -> &[f64] {
         &self.hex_hourglass
     }
+    /// Impactor contact force per node (N) of the last step (empty without an impactor).
+    pub fn contact_forces(&self) -> &[[f64; 3]] {
+        &self.contact
+    }
 }
 
 /// A set-up model: mesh, materials, reference geometry, masses, assembly tables.
@@ -389,6 +491,9 @@ pub struct Model {
     hex_k0: Vec<f64>,
     tet_b0: Vec<[[f64; 3]; 4]>,
     tet_v0: Vec<f64>,
+    /// Reference characteristic lengths (m), hexahedra then tetrahedra (bulk viscosity).
+    elem_len0: Vec<f64>,
+    density: Vec<f64>,
     gather_ptr: Vec<u32>,
     gather_idx: Vec<u32>,
     tet_slot: Vec<[u32; 4]>,
@@ -537,6 +642,10 @@ impl Model {
                 ));
             }
         }
+        if let Some(imp) = &config.impactor {
+            imp.check_nodes(nn)
+                .map_err(|e| invalid("config.impactor", e.to_string()))?;
+        }
         let nm = materials.len();
         let check_conn =
             |kind: &str, e: usize, conn: &[u32], mat: u32| -> Result<(), SolverError> {
@@ -561,11 +670,17 @@ impl Model {
         let mut hex_v0 = Vec::with_capacity(mesh.hex.len());
         let mut hex_gamma0 = Vec::with_capacity(mesh.hex.len());
         let mut hex_k0 = Vec::with_capacity(mesh.hex.len());
+        // Hourglass modulus: the initial Young's modulus, or the bulk modulus for a material
+        // without shear stiffness (a gas: E = 0 would leave its hourglass modes free).
         let young: Vec<f64> = materials
             .iter()
             .map(|m| {
                 let mo = m.initial_moduli();
-                9.0 * mo.bulk * mo.shear / (3.0 * mo.bulk + mo.shear)
+                if mo.shear > 0.0 {
+                    9.0 * mo.bulk * mo.shear / (3.0 * mo.bulk + mo.shear)
+                } else {
+                    mo.bulk
+                }
             })
             .collect();
         for (e, conn) in mesh.hex.iter().enumerate() {
@@ -706,6 +821,28 @@ impl Model {
             }
         }
         let wave_speed = materials.iter().map(|m| m.wave_speed()).collect();
+        let density = materials.iter().map(|m| m.density()).collect();
+        let mut elem_len0 = Vec::with_capacity(mesh.hex.len() + mesh.tet.len());
+        for (conn, &v) in mesh.hex.iter().zip(&hex_v0) {
+            elem_len0.push(hex8::characteristic_length(&gather(conn, &mesh.nodes), v));
+        }
+        for (conn, &v) in mesh.tet.iter().zip(&tet_v0) {
+            elem_len0.push(tet4::characteristic_length(&gather(conn, &mesh.nodes), v));
+        }
+        if let Some(bv) = &config.bulk_viscosity {
+            if !(bv.linear >= 0.0 && bv.linear.is_finite()) {
+                return Err(invalid(
+                    "config.bulk_viscosity.linear",
+                    format!("{} must be finite and ≥ 0", bv.linear),
+                ));
+            }
+            if !(bv.quadratic >= 0.0 && bv.quadratic.is_finite()) {
+                return Err(invalid(
+                    "config.bulk_viscosity.quadratic",
+                    format!("{} must be finite and ≥ 0", bv.quadratic),
+                ));
+            }
+        }
         let mut model = Self {
             mesh,
             materials,
@@ -720,6 +857,8 @@ impl Model {
             hex_k0,
             tet_b0,
             tet_v0,
+            elem_len0,
+            density,
             gather_ptr,
             gather_idx,
             tet_slot,
@@ -776,6 +915,89 @@ impl Model {
     pub fn dt(&self) -> f64 {
         self.dt
     }
+    /// Changes the time step to `dt` (s) for the following steps (e.g. after
+    /// [`Self::stable_time_step`] of the deformed mesh fell), for this model and `state`.
+    /// Time stays exact: a new constant-Δt segment starts at t_seg = the state's current
+    /// time, and t = t_seg + k Δt with the integer k counted from there
+    /// ([`SolverState::segment_start`]); the first step of the segment advances the
+    /// velocities by (Δt_old + Δt)/2, the variable-step leapfrog, which keeps the momentum
+    /// and energy accounts exact. The material step factors (Prony) are recomputed. With
+    /// the state's own Δt it only aligns a model rebuilt for a restored snapshot. Errors
+    /// when dt is not finite and > 0 or exceeds the stable step of the current geometry
+    /// (with the scaled masses), or on a state of another model.
+    pub fn set_time_step(&mut self, dt: f64, state: &mut SolverState) -> Result<(), SolverError> {
+        if !(dt > 0.0 && dt.is_finite()) {
+            return Err(invalid("dt", format!("{dt} s must be finite and > 0")));
+        }
+        if state.displacement.len() != self.mesh.nodes.len() {
+            return Err(invalid("state", "sizes do not match this model"));
+        }
+        let (stable, kind, element) = self.stable_time_step(&state.displacement);
+        if dt > stable {
+            return Err(SolverError::UnstableTimeStep {
+                dt,
+                stable,
+                kind,
+                element,
+            });
+        }
+        if dt != state.dt {
+            state.t0 = state.time();
+            state.previous_dt = state.dt;
+            state.segment_start = state.step;
+            state.dt = dt;
+        }
+        self.dt = dt;
+        self.step_factors = self.materials.iter().map(|m| m.step_factors(dt)).collect();
+        Ok(())
+    }
+
+    /// Recomputes the step from the deformed mesh: Δt' = min(Δt, safety ×
+    /// [`Self::stable_time_step`] at the state's displacement) and applies it with
+    /// [`Self::set_time_step`] when it is smaller; returns the step in use.
+    pub fn update_time_step(&mut self, state: &mut SolverState) -> Result<f64, SolverError> {
+        if state.displacement.len() != self.mesh.nodes.len() {
+            return Err(invalid("state", "sizes do not match this model"));
+        }
+        let (stable, _, _) = self.stable_time_step(&state.displacement);
+        let dt = self.config.safety * stable;
+        if dt < state.dt {
+            self.set_time_step(dt, state)?;
+        }
+        Ok(state.dt)
+    }
+
+    /// The configuration the model was built with.
+    pub fn config(&self) -> &SolverConfig {
+        &self.config
+    }
+
+    /// The same model with `impactor` as [`SolverConfig::impactor`] (replacing any), and
+    /// `state` (at rest, step 0) given its initial impactor state; e.g. after
+    /// [`super::impact_site`] has used this model's masses. Make the [`Scratch`] after this
+    /// call. Errors when the state has already been stepped or the impactor's nodes are
+    /// out of range.
+    pub fn with_impactor(
+        mut self,
+        impactor: Impactor,
+        state: &mut SolverState,
+    ) -> Result<Self, SolverError> {
+        if state.step != 0 {
+            return Err(invalid(
+                "state.step",
+                format!(
+                    "{} steps taken; add the impactor before the first",
+                    state.step
+                ),
+            ));
+        }
+        impactor
+            .check_nodes(self.mesh.nodes.len())
+            .map_err(|e| invalid("impactor", e.to_string()))?;
+        state.impactor = Some(impactor.initial_state());
+        self.config.impactor = Some(impactor);
+        Ok(self)
+    }
     /// Lumped nodal masses (kg).
     pub fn mass(&self) -> &[f64] {
         &self.mass
@@ -804,6 +1026,22 @@ impl Model {
     /// Mass (kg) added to each tetrahedron by mass scaling (empty without scaling).
     pub fn tet_added_mass(&self) -> &[f64] {
         &self.added_mass[self.added_mass.len().min(self.mesh.hex.len())..]
+    }
+
+    /// Stored hourglass energy ½ k Σ q² (J) per material index at the last force evaluation
+    /// in `scratch` (the sum of [`Scratch::hex_hourglass_energy`] over the hexahedra of each
+    /// material); its total is [`Energies::hourglass`].
+    pub fn hourglass_per_material(&self, scratch: &Scratch) -> Vec<f64> {
+        let mut out = vec![0.0; self.materials.len()];
+        for (&m, &e) in self
+            .mesh
+            .hex_material
+            .iter()
+            .zip(scratch.hex_hourglass_energy())
+        {
+            out[m as usize] += e;
+        }
+        out
     }
 
     /// Selective mass scaling (module doc): per-element density ratios, added nodal masses
@@ -939,11 +1177,14 @@ impl Model {
             t0: self.config.t0,
             dt: self.dt,
             step: 0,
+            segment_start: 0,
+            previous_dt: 0.0,
             displacement: vec![[0.0; 3]; nn],
             velocity: vec![[0.0; 3]; nn],
             hex_points: vec![PointState::default(); self.mesh.hex.len()],
             tet_points: vec![PointState::default(); self.mesh.tet.len()],
             energies: Energies::default(),
+            impactor: self.config.impactor.as_ref().map(|i| i.initial_state()),
         }
     }
 
@@ -960,12 +1201,22 @@ impl Model {
                 ElemRecord {
                     fail: NO_FAIL,
                     stress: [0.0; 6],
+                    bulk: 0.0,
                 };
                 nh + nt
             ],
             tet_volume: vec![0.0; nt],
             slot_volume: vec![0.0; self.slot_v0.len()],
-            node_energy: vec![[0.0; 3]; nn],
+            node_energy: vec![[0.0; 4]; nn],
+            contact_candidate: vec![
+                [0.0; 3];
+                self.config.impactor.as_ref().map_or(0, |i| i.nodes().len())
+            ],
+            contact: if self.config.impactor.is_some() {
+                vec![[0.0; 3]; nn]
+            } else {
+                Vec::new()
+            },
         }
     }
 
@@ -978,7 +1229,14 @@ impl Model {
             && scratch.internal.len() == nn
             && scratch.external.len() == nn
             && scratch.elem_force.len() == 8 * self.mesh.hex.len() + 4 * self.mesh.tet.len()
-            && scratch.slot_volume.len() == self.slot_v0.len();
+            && scratch.slot_volume.len() == self.slot_v0.len()
+            && state.impactor.is_some() == self.config.impactor.is_some()
+            && scratch.contact.len()
+                == if self.config.impactor.is_some() {
+                    nn
+                } else {
+                    0
+                };
         if !ok {
             return Err(invalid("state/scratch", "sizes do not match this model"));
         }
@@ -1001,7 +1259,7 @@ impl Model {
         v: &[[f64; 3]],
         point: &mut PointState,
         out: &mut [[f64; 3]],
-    ) -> (f64, f64, bool, Sym6) {
+    ) -> (f64, f64, bool, Sym6, f64) {
         let conn = &self.mesh.hex[e];
         let ue = gather(conn, u);
         let ve = gather(conn, v);
@@ -1012,13 +1270,18 @@ impl Model {
         let j = (vol / self.hex_v0[e]).min(f.determinant());
         if !is_positive(j) {
             out.fill([0.0; 3]);
-            return (0.0, j, true, [0.0; 6]);
+            return (0.0, j, true, [0.0; 6], 0.0);
         }
         let b: [[f64; 3]; 8] = d.map(|di| di.map(|c| c / vol));
         let l = grad(&ve, &b);
         let m = self.mesh.hex_material[e] as usize;
         let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
-        stress_forces(&sigma, &d, out);
+        let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[e], vol);
+        if q != 0.0 {
+            stress_forces(&(sigma - Matrix3::identity() * q), &d, out);
+        } else {
+            stress_forces(&sigma, &d, out);
+        }
         let mut ehg = 0.0;
         if self.config.hourglass > 0.0 {
             let mut fh = [[0.0; 3]; 8];
@@ -1029,7 +1292,29 @@ impl Model {
                 }
             }
         }
-        (ehg, j, finite_block(out), to_sym6(&sigma))
+        (ehg, j, finite_block(out), to_sym6(&sigma), bulk)
+    }
+
+    /// Bulk-viscous pressure q (Pa) and the step's dissipation Δt q (−V̇) (J) of an element
+    /// of material `m`, reference length `len` (m) and volume `vol` (m³) with velocity
+    /// gradient `l` (see [`BulkViscosity`]); (0, 0) in expansion or when off.
+    #[inline]
+    fn bulk_pressure(&self, l: &Matrix3<f64>, m: usize, len: f64, vol: f64) -> (f64, f64) {
+        match self.config.bulk_viscosity {
+            Some(bv) => {
+                let rate = l.trace();
+                if rate < 0.0 {
+                    let q = self.density[m]
+                        * len
+                        * (bv.quadratic * len * rate * rate
+                            - bv.linear * self.wave_speed[m] * rate);
+                    (q, -self.dt * q * rate * vol)
+                } else {
+                    (0.0, 0.0)
+                }
+            }
+            None => (0.0, 0.0),
+        }
     }
 
     /// Current coordinates, displacements and velocities of tetrahedron `e`.
@@ -1052,14 +1337,14 @@ impl Model {
         jbar: Option<f64>,
         point: &mut PointState,
         out: &mut [[f64; 3]],
-    ) -> (f64, bool, Sym6) {
+    ) -> (f64, bool, Sym6, f64) {
         let [x, ue, ve] = self.tet_fields(e, u, v);
         let (d, vol) = tet4::volume_derivatives(&x);
         let j = vol / self.tet_v0[e];
         let jb = jbar.unwrap_or(j);
         if !is_positive(j) || !is_positive(jb) {
             out.fill([0.0; 3]);
-            return (j.min(jb), true, [0.0; 6]);
+            return (j.min(jb), true, [0.0; 6], 0.0);
         }
         let mut f = grad(&ue, &self.tet_b0[e]);
         f += Matrix3::identity();
@@ -1070,8 +1355,14 @@ impl Model {
         let l = grad(&ve, &b);
         let m = self.mesh.tet_material[e] as usize;
         let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
-        stress_forces(&sigma, &d, out);
-        (j, finite_block(out), to_sym6(&sigma))
+        let nh = self.mesh.hex.len();
+        let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[nh + e], vol);
+        if q != 0.0 {
+            stress_forces(&(sigma - Matrix3::identity() * q), &d, out);
+        } else {
+            stress_forces(&sigma, &d, out);
+        }
+        (j, finite_block(out), to_sym6(&sigma), bulk)
     }
 
     /// Internal nodal forces f^int (N) at the state's displacement (into
@@ -1094,8 +1385,9 @@ impl Model {
         let v = &state.velocity[..];
         let (hex_force, tet_force) = scratch.elem_force.split_at_mut(8 * nh);
         let (hex_fail, tet_fail) = scratch.elem.split_at_mut(nh);
-        let mark = |rec: &mut ElemRecord, j: f64, finite: bool, stress: Sym6| {
+        let mark = |rec: &mut ElemRecord, j: f64, finite: bool, stress: Sym6, bulk: f64| {
             rec.stress = stress;
+            rec.bulk = bulk;
             let fl = &mut rec.fail;
             if fl.step == u64::MAX && (!is_positive(j) || !finite) {
                 *fl = Fail {
@@ -1114,10 +1406,10 @@ impl Model {
             .for_each(|(c, (((fc, pc), hc), flc))| {
                 for (k, p) in pc.iter_mut().enumerate() {
                     let e = c * CHUNK + k;
-                    let (ehg, j, finite, st) =
+                    let (ehg, j, finite, st, bulk) =
                         self.hex_element(e, u, v, p, &mut fc[8 * k..8 * k + 8]);
                     hc[k] = ehg;
-                    mark(&mut flc[k], j, finite, st);
+                    mark(&mut flc[k], j, finite, st, bulk);
                 }
             });
         match self.config.tet {
@@ -1130,9 +1422,9 @@ impl Model {
                     .for_each(|(c, ((fc, pc), flc))| {
                         for (k, p) in pc.iter_mut().enumerate() {
                             let e = c * CHUNK + k;
-                            let (j, finite, st) =
+                            let (j, finite, st, bulk) =
                                 self.tet_element(e, u, v, None, p, &mut fc[4 * k..4 * k + 4]);
-                            mark(&mut flc[k], j, finite, st);
+                            mark(&mut flc[k], j, finite, st, bulk);
                         }
                     });
             }
@@ -1179,9 +1471,9 @@ impl Model {
                                     + sj[s[2] as usize]
                                     + sj[s[3] as usize]);
                             let jb = (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e];
-                            let (j, finite, st) =
+                            let (j, finite, st, bulk) =
                                 self.tet_element(e, u, v, Some(jb), p, &mut fc[4 * k..4 * k + 4]);
-                            mark(&mut flc[k], j, finite, st);
+                            mark(&mut flc[k], j, finite, st, bulk);
                         }
                     });
             }
@@ -1220,12 +1512,43 @@ impl Model {
                 .zip(&self.mass)
                 .map(|(v, m)| 0.5 * m * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]))
                 .sum();
+            if let (Some(imp), Some(ist)) = (&self.config.impactor, &state.impactor) {
+                let v = ist.velocity;
+                state.energies.initial_impactor_kinetic =
+                    0.5 * imp.mass() * (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]);
+            }
         }
         self.forces(state, scratch);
         let dt = self.dt;
-        let dtv = if state.step == 0 { 0.5 * dt } else { dt };
+        // Velocity step: Δt/2 from v^0; the mean of the two steps on the first step of a new
+        // segment (variable-step leapfrog); Δt otherwise.
+        let dtv = if state.step == 0 {
+            0.5 * dt
+        } else if state.step == state.segment_start {
+            0.5 * (state.previous_dt + dt)
+        } else {
+            dt
+        };
+        // Impactor contact at t_n from u^n and the last half-step velocities.
+        let contact_total = match (&self.config.impactor, &mut state.impactor) {
+            (Some(imp), Some(ist)) => {
+                let total = imp.contact_forces(
+                    ist,
+                    &self.mesh.nodes,
+                    &state.displacement,
+                    &state.velocity,
+                    &mut scratch.contact_candidate,
+                );
+                for (&n, f) in imp.nodes().iter().zip(&scratch.contact_candidate) {
+                    scratch.contact[n as usize] = *f;
+                }
+                Some(total)
+            }
+            _ => None,
+        };
         let fi = &scratch.internal[..];
         let fe = &scratch.external[..];
+        let fc = &scratch.contact[..];
         state
             .displacement
             .par_chunks_mut(NODE_CHUNK)
@@ -1237,18 +1560,21 @@ impl Model {
                     let n = c * NODE_CHUNK + k;
                     let m = self.mass[n];
                     let mask = self.bc_mask[n];
-                    let (mut wi, mut we, mut ke) = (0.0, 0.0, 0.0);
+                    let fcn = fc.get(n).copied().unwrap_or([0.0; 3]);
+                    let (mut wi, mut we, mut ke, mut wc) = (0.0, 0.0, 0.0, 0.0);
                     for d in 0..3 {
                         let vo = vc[k][d];
                         let vn = if mask & (1 << d) != 0 {
                             self.bc_velocity[n][d]
                         } else {
-                            vo + dtv * (fe[n][d] - fi[n][d]) / m
+                            vo + dtv * (fe[n][d] + fcn[d] - fi[n][d]) / m
                         };
                         let vbar = 0.5 * (vo + vn);
                         wi += vbar * dtv * fi[n][d];
+                        let w_contact = vbar * dtv * fcn[d];
+                        wc += w_contact;
                         we += if mask & (1 << d) != 0 {
-                            vbar * (m * (vn - vo) + dtv * fi[n][d])
+                            vbar * (m * (vn - vo) + dtv * fi[n][d]) - w_contact
                         } else {
                             vbar * dtv * fe[n][d]
                         };
@@ -1256,19 +1582,40 @@ impl Model {
                         vc[k][d] = vn;
                         uc[k][d] += dt * vn;
                     }
-                    ec[k] = [wi, we, ke];
+                    ec[k] = [wi, we, ke, wc];
                 }
             });
-        let (mut wi, mut we, mut ke) = (0.0, 0.0, 0.0);
+        let (mut wi, mut we, mut ke, mut wc) = (0.0, 0.0, 0.0, 0.0);
         for e in &scratch.node_energy {
             wi += e[0];
             we += e[1];
             ke += e[2];
+            wc += e[3];
         }
         state.energies.internal += wi;
         state.energies.external += we;
         state.energies.kinetic = ke;
         state.energies.hourglass = scratch.hex_hourglass.iter().sum();
+        if self.config.bulk_viscosity.is_some() {
+            state.energies.bulk_viscous += scratch.elem.iter().map(|r| r.bulk).sum::<f64>();
+        }
+        if let (Some(imp), Some(ist), Some(f)) =
+            (&self.config.impactor, &mut state.impactor, contact_total)
+        {
+            // The impactor's leapfrog: V^{n+1/2} = V^{n−1/2} − Δt_v F/M, X^{n+1} = X^n + Δt V.
+            let (mut w_imp, mut k_imp) = (0.0, 0.0);
+            for (d, fd) in f.iter().enumerate() {
+                let vo = ist.velocity[d];
+                let vn = vo - dtv * fd / imp.mass();
+                w_imp -= 0.5 * (vo + vn) * dtv * fd;
+                k_imp += 0.5 * imp.mass() * vn * vn;
+                ist.velocity[d] = vn;
+                ist.position[d] += dt * vn;
+            }
+            state.energies.pad_work -= wc + w_imp;
+            state.energies.impactor_kinetic = k_imp;
+            state.energies.pad_stored = ist.pad_stored;
+        }
         state.step += 1;
         if state.step % self.config.check_interval == 0 {
             self.check(state, scratch)?;
@@ -1293,7 +1640,7 @@ impl Model {
             } else {
                 (ElementKind::Tet4, i - nh)
             };
-            let time = state.t0 + f.step as f64 * self.dt;
+            let time = state.t0 + f.step.saturating_sub(state.segment_start) as f64 * self.dt;
             return Err(if f.inverted {
                 SolverError::InvertedElement {
                     kind,
@@ -1310,6 +1657,12 @@ impl Model {
             });
         }
         let time = state.time();
+        if let Some(ist) = &state.impactor {
+            let ok = |a: [f64; 3]| a.iter().all(|c| c.is_finite());
+            if !(ok(ist.position) && ok(ist.velocity) && ok(ist.force)) {
+                return Err(SolverError::NonFiniteImpactor { time });
+            }
+        }
         for (node, (u, v)) in state.displacement.iter().zip(&state.velocity).enumerate() {
             if !u.iter().all(|c| c.is_finite()) {
                 return Err(SolverError::NonFiniteNode {
@@ -1330,7 +1683,8 @@ impl Model {
     }
 
     /// Runs `steps` steps; before each, the external forces are zeroed and `load(t_n, f)`
-    /// fills them (N). Ends with a health check.
+    /// fills them (N). Ends with a health check. (Same as [`Self::run_with`] with a load
+    /// that ignores the motion.)
     pub fn run<L: FnMut(f64, &mut [[f64; 3]])>(
         &self,
         state: &mut SolverState,
@@ -1338,9 +1692,32 @@ impl Model {
         steps: u64,
         mut load: L,
     ) -> Result<(), SolverError> {
+        self.run_with(state, scratch, steps, |t, _u, _v, f| load(t, f))
+    }
+
+    /// Runs `steps` steps; before each, the external forces are zeroed and
+    /// `load(t_n, u, v, f)` fills them (N) from the time t_n (s), the displacements u^n (m)
+    /// and the last half-step velocities v^{n−1/2} (m/s; v^0 before the first step), e.g.
+    /// for a follower or contact load. The impactor of [`SolverConfig::impactor`] is applied
+    /// by [`Self::step`] itself, not through `load`. Ends with a health check.
+    pub fn run_with<L>(
+        &self,
+        state: &mut SolverState,
+        scratch: &mut Scratch,
+        steps: u64,
+        mut load: L,
+    ) -> Result<(), SolverError>
+    where
+        L: FnMut(f64, &[[f64; 3]], &[[f64; 3]], &mut [[f64; 3]]),
+    {
         for _ in 0..steps {
             scratch.external.fill([0.0; 3]);
-            load(state.time(), &mut scratch.external);
+            load(
+                state.time(),
+                &state.displacement,
+                &state.velocity,
+                &mut scratch.external,
+            );
             self.step(state, scratch)?;
         }
         self.check(state, scratch)
