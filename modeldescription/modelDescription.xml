@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{4d79ffac-fc30-f2de-6c78-726d46331f61}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{fede14bf-5e7c-381b-1455-9b6e35ec9ed8}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="HeadModel" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
@@ -237,6 +237,70 @@
     <ScalarVariable name="injury.csdm15" valueReference="56" description="CSDM15: fraction of the brain volume whose running peak MPS is above 0.15" causality="output" variability="continuous">
       <Real unit="1"/>
     </ScalarVariable>
+    <!-- index 51 -->
+    <ScalarVariable name="sensor.frontal.x" valueReference="60" description="Sensor x (RAS, reference configuration; Nahum et al. 1977 site of the default head)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.008"/>
+    </ScalarVariable>
+    <!-- index 52 -->
+    <ScalarVariable name="sensor.frontal.y" valueReference="61" description="Sensor y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.023"/>
+    </ScalarVariable>
+    <!-- index 53 -->
+    <ScalarVariable name="sensor.frontal.z" valueReference="62" description="Sensor z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.053"/>
+    </ScalarVariable>
+    <!-- index 54 -->
+    <ScalarVariable name="sensor.frontal.pressure" valueReference="72" description="Pressure at the sensor: volume-weighted nodal average of the brain element pressures, interpolated at the point (last injury sample)" causality="output" variability="continuous">
+      <Real unit="Pa"/>
+    </ScalarVariable>
+    <!-- index 55 -->
+    <ScalarVariable name="sensor.parietal.x" valueReference="63" description="Sensor x (RAS, reference configuration; Nahum et al. 1977 site of the default head)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.042"/>
+    </ScalarVariable>
+    <!-- index 56 -->
+    <ScalarVariable name="sensor.parietal.y" valueReference="64" description="Sensor y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="-0.021"/>
+    </ScalarVariable>
+    <!-- index 57 -->
+    <ScalarVariable name="sensor.parietal.z" valueReference="65" description="Sensor z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.052000000000000005"/>
+    </ScalarVariable>
+    <!-- index 58 -->
+    <ScalarVariable name="sensor.parietal.pressure" valueReference="73" description="Pressure at the sensor: volume-weighted nodal average of the brain element pressures, interpolated at the point (last injury sample)" causality="output" variability="continuous">
+      <Real unit="Pa"/>
+    </ScalarVariable>
+    <!-- index 59 -->
+    <ScalarVariable name="sensor.occipital.x" valueReference="66" description="Sensor x (RAS, reference configuration; Nahum et al. 1977 site of the default head)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.008"/>
+    </ScalarVariable>
+    <!-- index 60 -->
+    <ScalarVariable name="sensor.occipital.y" valueReference="67" description="Sensor y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="-0.09"/>
+    </ScalarVariable>
+    <!-- index 61 -->
+    <ScalarVariable name="sensor.occipital.z" valueReference="68" description="Sensor z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.009000000000000001"/>
+    </ScalarVariable>
+    <!-- index 62 -->
+    <ScalarVariable name="sensor.occipital.pressure" valueReference="74" description="Pressure at the sensor: volume-weighted nodal average of the brain element pressures, interpolated at the point (last injury sample)" causality="output" variability="continuous">
+      <Real unit="Pa"/>
+    </ScalarVariable>
+    <!-- index 63 -->
+    <ScalarVariable name="sensor.posteriorFossa.x" valueReference="69" description="Sensor x (RAS, reference configuration; Nahum et al. 1977 site of the default head)" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="0.008"/>
+    </ScalarVariable>
+    <!-- index 64 -->
+    <ScalarVariable name="sensor.posteriorFossa.y" valueReference="70" description="Sensor y" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="-0.07"/>
+    </ScalarVariable>
+    <!-- index 65 -->
+    <ScalarVariable name="sensor.posteriorFossa.z" valueReference="71" description="Sensor z" causality="parameter" variability="fixed" initial="exact">
+      <Real unit="m" start="-0.041"/>
+    </ScalarVariable>
+    <!-- index 66 -->
+    <ScalarVariable name="sensor.posteriorFossa.pressure" valueReference="75" description="Pressure at the sensor: volume-weighted nodal average of the brain element pressures, interpolated at the point (last injury sample)" causality="output" variability="continuous">
+      <Real unit="Pa"/>
+    </ScalarVariable>
   </ModelVariables>
   <ModelStructure>
     <Outputs>
@@ -267,6 +331,10 @@
       <Unknown index="48"/>
       <Unknown index="49"/>
       <Unknown index="50"/>
+      <Unknown index="54"/>
+      <Unknown index="58"/>
+      <Unknown index="62"/>
+      <Unknown index="66"/>
     </Outputs>
     <InitialUnknowns>
       <Unknown index="24"/>
@@ -296,6 +364,10 @@
       <Unknown index="48"/>
       <Unknown index="49"/>
       <Unknown index="50"/>
+      <Unknown index="54"/>
+      <Unknown index="58"/>
+      <Unknown index="62"/>
+      <Unknown index="66"/>
     </InitialUnknowns>
   </ModelStructure>
 </fmiModelDescription>

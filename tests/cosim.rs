@@ -3,6 +3,7 @@
 
 use headmodel::anatomy::StructureTable;
 use headmodel::cosim::{vr, CosimError, FmiState, HeadSimulation, Snapshot, Status};
+use headmodel::injury::sensors::{Sensor, SensorSet};
 use headmodel::injury::{InjuryTracker, Selection, TrackerOptions};
 use headmodel::mesh::{build_mesh, MeshOptions};
 use headmodel::solver::PressureHistory;
@@ -92,6 +93,23 @@ fn force_steps_equal_the_library_loop_bit_for_bit() {
     assert_eq!(sim.get_real(vr::PEAK_MPS).unwrap(), sum.max_strain);
     assert_eq!(sim.get_real(vr::CSDM15).unwrap(), sum.csdm[0]);
     assert!(sum.max_strain > 0.0 && sum.samples == 6 * per as u64 / 10);
+    // Sensors at their default (Nahum) positions that lie in a brain element of the 12 mm
+    // mesh read what the library's sensor set reads; the others were moved (and logged).
+    let mut located = 0;
+    for (k, name) in headmodel::cosim::variables::SENSOR_NAMES.iter().enumerate() {
+        let pos = vr::SENSOR_POSITION[k].map(|r| sim.get_real(r).unwrap());
+        let p = sim.get_real(vr::SENSOR_PRESSURE[k]).unwrap();
+        assert!(p.is_finite() && p != 0.0, "{name}: {p}");
+        if let Ok(set) = SensorSet::locate(
+            vec![Sensor::new(*name, pos)],
+            model.mesh(),
+            tracker.selection(),
+        ) {
+            assert_eq!(set.pressures(&tracker).unwrap()[0], p, "{name}");
+            located += 1;
+        }
+    }
+    assert!(located >= 1);
     let s = sim.solver_state().unwrap();
     assert_eq!(s.step, 6 * per as u64);
     assert_eq!(s, &state, "facade and library differ");

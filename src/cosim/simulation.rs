@@ -37,8 +37,10 @@
 //! (%), step count; from [`crate::injury::InjuryTracker`] over the brain (sampled after every
 //! solver step whose count is divisible by `injury.sampleInterval`, with the thresholds of
 //! the parameters): cumulative injured volume (%) by pressure, maximum principal strain and
-//! von Mises stress, the peak MPS and CSDM15. (Sensor pressures wait for the injury
-//! module's sensors.)
+//! von Mises stress, the peak MPS and CSDM15; the pressure at the four sensors
+//! ([`crate::injury::sensors::SensorSet`], the Nahum sites by default; a sensor outside every
+//! brain element of a coarse mesh moves to the nearest brain element's centre, with a
+//! warning), from the same samples.
 //!
 //! **Snapshots** ([`Snapshot`]): everything that evolves (state-machine state, parameters,
 //! inputs, times, the solver state, the input history, the injury tracker's state, the
@@ -58,6 +60,7 @@ use super::CosimError;
 use crate::anatomy::inspect::BRAIN_KEYS;
 use crate::anatomy::{self, StructureTable};
 use crate::image::{read_labels, LabelVolume};
+use crate::injury::sensors::{Sensor, SensorSet};
 use crate::injury::{self, InjuryState, InjuryTracker, Selection, Thresholds, TrackerOptions};
 use crate::material::MaterialLibrary;
 use crate::mesh::{build_mesh, Merge, MeshOptions};
@@ -107,6 +110,8 @@ pub struct Parameters {
     pub thresholds: [f64; 3],
     /// Solver steps between injury samples.
     pub injury_sample_interval: i32,
+    /// Sensor positions (m), [`variables::SENSOR_NAMES`] order.
+    pub sensors: [[f64; 3]; 4],
 }
 
 fn start_real(vr: u32) -> f64 {
@@ -147,6 +152,7 @@ impl Default for Parameters {
                 start_real(vr::VON_MISES_THRESHOLD),
             ],
             injury_sample_interval: start_int(vr::INJURY_SAMPLE_INTERVAL),
+            sensors: vr::SENSOR_POSITION.map(|p| p.map(start_real)),
         }
     }
 }
@@ -193,6 +199,8 @@ pub struct Outputs {
     pub peak_mps: f64,
     /// CSDM15 (fraction).
     pub csdm15: f64,
+    /// Sensor pressures (Pa).
+    pub sensor_pressure: [f64; 4],
 }
 
 /// Everything that evolves in an instance (module doc), restorable bit-identically.
@@ -319,6 +327,8 @@ struct Built {
     added_mass_percent: f64,
     /// Injury metrics over the brain (None when the mesh has no brain elements).
     tracker: Option<InjuryTracker>,
+    /// The pressure sensors located in the brain (with the tracker).
+    sensors: Option<SensorSet>,
 }
 
 /// One co-simulation instance (module doc).
@@ -718,9 +728,43 @@ impl HeadSimulation {
                     .map_err(|e| CosimError::Setup(format!("injury tracker: {e}")))?,
             )
         };
+        // Sensors: located in the brain; a point outside every brain element (a coarse mesh
+        // or a user head) moves to the centre of the nearest brain element, with a warning.
+        let mut sensors = None;
+        if let Some(t) = &tracker {
+            let sel = t.selection().clone();
+            let mut placed = Vec::with_capacity(4);
+            for (k, name) in variables::SENSOR_NAMES.iter().enumerate() {
+                let s = Sensor::new(*name, p.sensors[k]);
+                if SensorSet::locate(vec![s.clone()], model.mesh(), &sel).is_ok() {
+                    placed.push(s);
+                    continue;
+                }
+                let c = sel
+                    .elements()
+                    .iter()
+                    .map(|&e| mesh.element_centre(e as usize))
+                    .min_by(|a, b| d2(*a, p.sensors[k]).total_cmp(&d2(*b, p.sensors[k])))
+                    .expect("the selection is not empty");
+                self.log.push(LogRecord {
+                    status: Status::Warning,
+                    message: format!(
+                        "sensor {name} at {:?} mm is in no brain element of this mesh: placed at the centre {:?} mm of the nearest one",
+                        p.sensors[k].map(|x| x * 1e3),
+                        c.map(|x| x * 1e3)
+                    ),
+                });
+                placed.push(Sensor::new(*name, c));
+            }
+            sensors = Some(
+                SensorSet::locate(placed, model.mesh(), &sel)
+                    .map_err(|e| CosimError::Setup(format!("sensors: {e}")))?,
+            );
+        }
         let scratch = model.scratch();
         Ok(Built {
             tracker,
+            sensors,
             params: p.clone(),
             scratch,
             pool,
@@ -869,6 +913,7 @@ impl HeadSimulation {
             injured_percent: [0.0; 3],
             peak_mps: 0.0,
             csdm15: 0.0,
+            sensor_pressure: [0.0; 4],
         };
         if let Some(t) = &b.tracker {
             let sum = t.summary();
@@ -882,6 +927,11 @@ impl HeadSimulation {
                 o.peak_mps = sum.max_strain;
             }
             o.csdm15 = t.csdm(0.15);
+            if let (Some(ss), true) = (&b.sensors, sum.samples > 0) {
+                if let Ok(p) = ss.pressures(t) {
+                    o.sensor_pressure.copy_from_slice(&p);
+                }
+            }
         }
     }
 }
@@ -1100,6 +1150,11 @@ impl HeadSimulation {
             vr::VON_MISES_THRESHOLD => p.thresholds[2] = x,
             vr::BLAST_PRESSURE => i.blast_pressure = x,
             _ => {
+                for (k, sv) in vr::SENSOR_POSITION.iter().enumerate() {
+                    if let Some(a) = sv.iter().position(|&x| x == r) {
+                        p.sensors[k][a] = x;
+                    }
+                }
                 for k in 0..3 {
                     if r == vr::IMPACT_SITE[k] {
                         p.impact_site[k] = x;
@@ -1201,7 +1256,15 @@ impl HeadSimulation {
             vr::ADDED_MASS => o.added_mass_percent,
             vr::ENERGY_ERROR => o.energy_error_percent,
             vr::SOLVER_TIME => o.solver_time,
-            _ => three(vr::IMPACT_SITE, p.impact_site)
+            _ => (0..4)
+                .find_map(|k| three(vr::SENSOR_POSITION[k], p.sensors[k]))
+                .or_else(|| {
+                    vr::SENSOR_PRESSURE
+                        .iter()
+                        .position(|&x| x == r)
+                        .map(|k| o.sensor_pressure[k])
+                })
+                .or_else(|| three(vr::IMPACT_SITE, p.impact_site))
                 .or_else(|| three(vr::BLAST_DIRECTION, p.blast_direction))
                 .or_else(|| three(vr::FORCE, i.force))
                 .or_else(|| three(vr::HEAD_ACCELERATION, o.head_acceleration))

@@ -380,7 +380,39 @@ pub mod vr {
     pub const PEAK_MPS: u32 = 55;
     /// CSDM15 (fraction of the brain volume).
     pub const CSDM15: u32 = 56;
+    /// Sensor positions x, y, z (m): frontal, parietal, occipital, posterior fossa.
+    pub const SENSOR_POSITION: [[u32; 3]; 4] =
+        [[60, 61, 62], [63, 64, 65], [66, 67, 68], [69, 70, 71]];
+    /// Sensor pressures (Pa), same order.
+    pub const SENSOR_PRESSURE: [u32; 4] = [72, 73, 74, 75];
 }
+
+/// The pressure sensors, in [`vr::SENSOR_POSITION`] order (names as in the variable names).
+pub const SENSOR_NAMES: [&str; 4] = ["frontal", "parietal", "occipital", "posteriorFossa"];
+
+use crate::injury::sensors::{FRONTAL_MM, OCCIPITAL_MM, PARIETAL_MM, POSTERIOR_FOSSA_MM};
+
+macro_rules! sensor_vars {
+    ($k:expr, $name:literal, $mm:expr) => {
+        [
+            param_real!(concat!("sensor.", $name, ".x"), vr::SENSOR_POSITION[$k][0], $mm[0] * 1e-3, "m", None, None,
+                "Sensor x (RAS, reference configuration; Nahum et al. 1977 site of the default head)"),
+            param_real!(concat!("sensor.", $name, ".y"), vr::SENSOR_POSITION[$k][1], $mm[1] * 1e-3, "m", None, None,
+                "Sensor y"),
+            param_real!(concat!("sensor.", $name, ".z"), vr::SENSOR_POSITION[$k][2], $mm[2] * 1e-3, "m", None, None,
+                "Sensor z"),
+            output_real!(concat!("sensor.", $name, ".pressure"), vr::SENSOR_PRESSURE[$k], "Pa",
+                "Pressure at the sensor: volume-weighted nodal average of the brain element pressures, interpolated at the point (last injury sample)"),
+        ]
+    };
+}
+
+const SENSOR_VARIABLES: [[Variable; 4]; 4] = [
+    sensor_vars!(0, "frontal", FRONTAL_MM),
+    sensor_vars!(1, "parietal", PARIETAL_MM),
+    sensor_vars!(2, "occipital", OCCIPITAL_MM),
+    sensor_vars!(3, "posteriorFossa", POSTERIOR_FOSSA_MM),
+];
 
 /// Every variable of the FMU, in modelDescription.xml order (index = position + 1).
 pub const VARIABLES: &[Variable] = &[
@@ -527,6 +559,22 @@ pub const VARIABLES: &[Variable] = &[
         "Largest running peak maximum principal strain over the brain elements"),
     output_real!("injury.csdm15", vr::CSDM15, "1",
         "CSDM15: fraction of the brain volume whose running peak MPS is above 0.15"),
+    SENSOR_VARIABLES[0][0],
+    SENSOR_VARIABLES[0][1],
+    SENSOR_VARIABLES[0][2],
+    SENSOR_VARIABLES[0][3],
+    SENSOR_VARIABLES[1][0],
+    SENSOR_VARIABLES[1][1],
+    SENSOR_VARIABLES[1][2],
+    SENSOR_VARIABLES[1][3],
+    SENSOR_VARIABLES[2][0],
+    SENSOR_VARIABLES[2][1],
+    SENSOR_VARIABLES[2][2],
+    SENSOR_VARIABLES[2][3],
+    SENSOR_VARIABLES[3][0],
+    SENSOR_VARIABLES[3][1],
+    SENSOR_VARIABLES[3][2],
+    SENSOR_VARIABLES[3][3],
 ];
 
 /// The variable with value reference `vr` and type `ty`, if any.

@@ -74,7 +74,8 @@ OUTPUTS = ["head.acceleration.y", "head.velocity.y", "head.position.y", "impact.
            "impact.velocity.y", "brain.maxPressure", "brain.minPressure", "solver.timeStep",
            "solver.energyError", "solver.steps", "solver.time", "injury.pressureInjuredVolume",
            "injury.strainInjuredVolume", "injury.vonMisesInjuredVolume", "injury.peakMPS",
-           "injury.csdm15"]
+           "injury.csdm15", "sensor.frontal.pressure", "sensor.parietal.pressure",
+           "sensor.occipital.pressure", "sensor.posteriorFossa.pressure"]
 
 
 def simulate(fmu, sig, calls=None):
