@@ -67,17 +67,7 @@ pub const OCCIPITAL_MM: [f64; 3] = [8.0, -90.0, 9.0];
 /// Posterior fossa transducer site in the default head (mm, RAS); module doc.
 pub const POSTERIOR_FOSSA_MM: [f64; 3] = [8.0, -70.0, -41.0];
 
-/// Natural coordinates (ξ, η, ζ) of the hex8 nodes (VTK order).
-const HEX_NATURAL: [[f64; 3]; 8] = [
-    [-1.0, -1.0, -1.0],
-    [1.0, -1.0, -1.0],
-    [1.0, 1.0, -1.0],
-    [-1.0, 1.0, -1.0],
-    [-1.0, -1.0, 1.0],
-    [1.0, -1.0, 1.0],
-    [1.0, 1.0, 1.0],
-    [-1.0, 1.0, 1.0],
-];
+use crate::solver::hex8::HEX8_NATURAL as HEX_NATURAL;
 
 /// Tolerance of the inside tests (natural / barycentric coordinates).
 const INSIDE_TOL: f64 = 1e-9;

@@ -609,9 +609,10 @@ fn run_in_pool(
             case.sensors.sensors().len()
         );
     }
-    let sample_steps = ((opts.sample_interval / dt).round() as u64).max(1);
-    let out_steps = (((config.output.interval / dt).round() as u64).max(1)).div_ceil(sample_steps)
-        * sample_steps;
+    // Rows every `out_steps` steps (the output interval rounded to whole steps); injury
+    // samples every `sample_steps` steps and at every row (a chunk ends at the next row).
+    let out_steps = ((config.output.interval / dt).round() as u64).max(1);
+    let sample_steps = ((opts.sample_interval / dt).round() as u64).clamp(1, out_steps);
     let vtu_steps = config
         .output
         .vtu_interval
@@ -780,7 +781,8 @@ fn run_in_pool(
         files.push(write_frame(&case, s)?);
     }
     while step < total_steps {
-        let n = sample_steps.min(total_steps - step);
+        let next_row = (step / out_steps + 1) * out_steps;
+        let n = sample_steps.min(next_row - step).min(total_steps - step);
         let (patches, waves) = (&case.patches, &case.waves);
         let res = case.model.run(&mut case.state, &mut scratch, n, |t, f| {
             for p in patches {

@@ -53,20 +53,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::loads::LoadError;
+use super::loads::{bad, finite3, LoadError};
 use crate::geom::{dot, norm, sub};
 use crate::mesh::Facet;
-
-fn bad(what: impl Into<String>, reason: impl Into<String>) -> LoadError {
-    LoadError::Invalid {
-        what: what.into(),
-        reason: reason.into(),
-    }
-}
-
-fn finite3(a: [f64; 3]) -> bool {
-    a.iter().all(|c| c.is_finite())
-}
 
 /// Hunt–Crossley pad law per unit area: p(g, ġ) = E (g/h)^k max(0, 1 + c ġ) for g > 0
 /// (module doc).

@@ -175,22 +175,25 @@ pub fn hourglass_stiffness(dvdx: &[[f64; 3]; 8], v: f64, young: f64, kappa: f64)
     kappa * young * s / v
 }
 
+/// Natural coordinates (ξ, η, ζ) ∈ {−1, 1}³ of the hex8 nodes (VTK order).
+pub const HEX8_NATURAL: [[f64; 3]; 8] = [
+    [-1.0, -1.0, -1.0],
+    [1.0, -1.0, -1.0],
+    [1.0, 1.0, -1.0],
+    [-1.0, 1.0, -1.0],
+    [-1.0, -1.0, 1.0],
+    [1.0, -1.0, 1.0],
+    [1.0, 1.0, 1.0],
+    [-1.0, 1.0, 1.0],
+];
+
 #[cfg(test)]
 // Index loops mirror the tensor notation of the checks.
 #[allow(clippy::needless_range_loop)]
 mod tests {
     use super::*;
 
-    const XI: [[f64; 3]; 8] = [
-        [-1.0, -1.0, -1.0],
-        [1.0, -1.0, -1.0],
-        [1.0, 1.0, -1.0],
-        [-1.0, 1.0, -1.0],
-        [-1.0, -1.0, 1.0],
-        [1.0, -1.0, 1.0],
-        [1.0, 1.0, 1.0],
-        [-1.0, 1.0, 1.0],
-    ];
+    const XI: [[f64; 3]; 8] = HEX8_NATURAL;
 
     /// Reference: ∫∇N_I dV by 2×2×2 Gauss quadrature (exact for the trilinear hex, the
     /// integrand being at most cubic in each natural coordinate).

@@ -53,14 +53,16 @@ pub enum LoadError {
     },
 }
 
-fn bad(what: impl Into<String>, reason: impl Into<String>) -> LoadError {
+/// A [`LoadError::Invalid`] naming `what`.
+pub(crate) fn bad(what: impl Into<String>, reason: impl Into<String>) -> LoadError {
     LoadError::Invalid {
         what: what.into(),
         reason: reason.into(),
     }
 }
 
-fn finite3(a: [f64; 3]) -> bool {
+/// Whether every component is finite.
+pub(crate) fn finite3(a: [f64; 3]) -> bool {
     a.iter().all(|c| c.is_finite())
 }
 
