@@ -13,6 +13,7 @@ import xml.etree.ElementTree as ET
 
 import meshio
 import numpy as np
+import pytest
 
 ROOT = pathlib.Path(__file__).resolve().parents[2]
 
@@ -54,11 +55,16 @@ def test_blast_series_and_histories(tmp_path):
     u = last.point_data["displacement"]
     assert np.allclose(last.points, first.points + u, atol=1e-12)
     assert np.abs(u).max() > 0.0
-    # Histories: a row at t0 and every 0.05 ms, time strictly increasing.
+    # Histories: a row at t0, every 0.05 ms (rounded to whole steps) and at the end, time
+    # strictly increasing.
+    dt = summary["dt"]
     for csv in ["sensors", "injury", "kinematics", "loads", "energy"]:
         data = np.loadtxt(out / f"{csv}.csv", delimiter=",", skiprows=1, ndmin=2)
-        assert data.shape[0] == 5, csv
+        assert data[0, 0] == 0.0, csv
+        assert abs(data[-1, 0] - 2e-4) <= dt, csv
+        assert data.shape[0] in (5, 6), csv
         assert np.all(np.diff(data[:, 0]) > 0)
+        assert np.all(np.diff(data[1:-1, 0]) == pytest.approx(data[1, 0], rel=1e-9))
     header = (out / "sensors.csv").read_text().splitlines()[0].split(",")
     assert header == ["time [s]", "pressure frontal [Pa]", "pressure parietal [Pa]",
                       "pressure occipital [Pa]", "pressure posterior_fossa [Pa]"]
