@@ -91,15 +91,15 @@ mod tests {
 
     #[test]
     fn every_legal_form_gives_the_same_directory() {
-        let want = PathBuf::from("/tmp/my fmu/resources");
+        let want = PathBuf::from("/srv/my fmu/resources");
         for uri in [
-            "file:///tmp/my%20fmu/resources",
-            "file:///tmp/my%20fmu/resources/",
-            "file:/tmp/my%20fmu/resources",
-            "file:/tmp/my fmu/resources/",
-            "file://localhost/tmp/my%20fmu/resources",
-            "FILE://LocalHost/tmp/my%20fmu/resources//",
-            "file:///tmp/my%20fm%75/resources",
+            "file:///srv/my%20fmu/resources",
+            "file:///srv/my%20fmu/resources/",
+            "file:/srv/my%20fmu/resources",
+            "file:/srv/my fmu/resources/",
+            "file://localhost/srv/my%20fmu/resources",
+            "FILE://LocalHost/srv/my%20fmu/resources//",
+            "file:///srv/my%20fm%75/resources",
         ] {
             assert_eq!(resource_dir(uri).unwrap(), want, "{uri}");
         }
