@@ -668,8 +668,9 @@ fn run_in_pool(
         };
         let sel = case.tracker.selection().elements().to_vec();
         let pick = |v: Vec<f64>| -> Vec<f64> { sel.iter().map(|&e| v[e as usize]).collect() };
-        let pmax = fold(pick(cur(Field::Pressure)), f64::NEG_INFINITY, f64::max);
-        let pmin = fold(pick(cur(Field::Pressure)), f64::INFINITY, f64::min);
+        let pressure = pick(cur(Field::Pressure));
+        let pmax = fold(pressure.clone(), f64::NEG_INFINITY, f64::max);
+        let pmin = fold(pressure, f64::INFINITY, f64::min);
         let vmax = fold(pick(cur(Field::VonMises)), 0.0, f64::max);
         let mps95 = case.tracker.strain_percentile(0.95).unwrap_or(0.0);
         h.injury.push(
@@ -690,12 +691,7 @@ fn run_in_pool(
                 vmax,
             ],
         )?;
-        let mom = case
-            .state
-            .velocity
-            .iter()
-            .zip(case.model.mass())
-            .fold([0.0; 3], |a, (v, m)| add(a, v.map(|c| c * m)));
+        let mom = momentum(case);
         let acc = k.acceleration.unwrap_or([0.0; 3]);
         let a_g = k.acceleration_g().unwrap_or(0.0);
         h.kinematics.push(
@@ -864,12 +860,7 @@ fn run_in_pool(
         // Exact: the impactor's momentum loss is the impulse it delivered.
         impulse = [0, 1, 2].map(|c| m * (v0[c] - s.velocity[c]));
     }
-    let momentum = case
-        .state
-        .velocity
-        .iter()
-        .zip(case.model.mass())
-        .fold([0.0; 3], |a, (v, m)| add(a, v.map(|c| c * m)));
+    let momentum = momentum(&case);
     let times = h.sensors.times();
     let sensors = case
         .sensors
@@ -977,4 +968,13 @@ fn describe_failure(case: &Case, e: &crate::solver::SolverError) -> String {
         }
         None => e.to_string(),
     }
+}
+
+/// The head's linear momentum Σ m v (N·s) in the current state.
+fn momentum(case: &Case) -> [f64; 3] {
+    case.state
+        .velocity
+        .iter()
+        .zip(case.model.mass())
+        .fold([0.0; 3], |a, (v, m)| crate::geom::add(a, v.map(|c| c * m)))
 }
