@@ -127,6 +127,20 @@ pub trait SolidMaterial {
         state: &mut PointState,
     ) -> Matrix3<f64>;
 
+    /// [`Self::cauchy_stress`] in [`tensor::Sym6`] order `[xx, yy, zz, yz, xz, xy]` (Pa);
+    /// the same values (σ is symmetric), without the matrix round trip where a model
+    /// overrides it.
+    #[inline]
+    fn cauchy_stress_sym6(
+        &self,
+        f: &Matrix3<f64>,
+        l: &Matrix3<f64>,
+        step: &StepFactors,
+        state: &mut PointState,
+    ) -> tensor::Sym6 {
+        tensor::to_sym6(&self.cauchy_stress(f, l, step, state))
+    }
+
     /// Mass density ρ in the reference configuration (kg/m³).
     fn density(&self) -> f64;
 
@@ -217,6 +231,16 @@ impl SolidMaterial for Solid {
         state: &mut PointState,
     ) -> Matrix3<f64> {
         solid_dispatch!(self, m => m.cauchy_stress(f, l, step, state))
+    }
+    #[inline]
+    fn cauchy_stress_sym6(
+        &self,
+        f: &Matrix3<f64>,
+        l: &Matrix3<f64>,
+        step: &StepFactors,
+        state: &mut PointState,
+    ) -> tensor::Sym6 {
+        solid_dispatch!(self, m => m.cauchy_stress_sym6(f, l, step, state))
     }
     fn density(&self) -> f64 {
         solid_dispatch!(self, m => m.density())

@@ -14,7 +14,7 @@ use nalgebra::{Matrix3, Vector3};
 
 use super::error::{invalid, positive, MaterialError};
 use super::tensor::{from_sym6, right_cauchy_green, sym_eigen3, Spectral3};
-use super::viscoelastic::{ElasticBase, Pk2Split};
+use super::viscoelastic::{ElasticBase, Pk2Split, Pk2SplitSym6};
 use super::Moduli;
 
 /// Ogden-N parameters (validated).
@@ -175,6 +175,19 @@ impl ElasticBase for Ogden {
         Pk2Split {
             relaxed: from_sym6(&s_iso),
             elastic: Matrix3::zeros(),
+            pressure: 2.0 / self.d1 * (j - 1.0),
+        }
+    }
+
+    #[inline]
+    fn pk2_split_sym6(&self, f: &Matrix3<f64>, _axis: &[f64; 3], j: f64) -> Pk2SplitSym6 {
+        let sp = Spectral3::from_sym6(&right_cauchy_green(f));
+        let w = sp.eigenvalues();
+        let inv_w = Vector3::new(1.0 / w[0], 1.0 / w[1], 1.0 / w[2]);
+        let tau = self.kirchhoff_iso_from_eigenvalues(&w, &inv_w);
+        Pk2SplitSym6 {
+            relaxed: sp.synthesize_sym6(&tau.component_mul(&inv_w)),
+            elastic: None,
             pressure: 2.0 / self.d1 * (j - 1.0),
         }
     }

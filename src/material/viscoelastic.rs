@@ -18,7 +18,7 @@
 use nalgebra::Matrix3;
 
 use super::prony::{PronySeries, StepFactors};
-use super::tensor::{from_sym6, push_forward_sym6, to_sym6};
+use super::tensor::{from_sym6, push_forward_sym6, to_sym6, Sym6};
 use super::{Moduli, PointState, SolidMaterial};
 
 /// The instantaneous 2nd Piola–Kirchhoff stress of an elastic base, split for relaxation.
@@ -33,11 +33,34 @@ pub struct Pk2Split {
     pub pressure: f64,
 }
 
+/// [`Pk2Split`] in [`Sym6`] storage (the hot path of the solver).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Pk2SplitSym6 {
+    /// Relaxed part S0 (Pa).
+    pub relaxed: Sym6,
+    /// Elastic part S_e (Pa); `None` when it is zero (it is then skipped).
+    pub elastic: Option<Sym6>,
+    /// Isotropic Cauchy stress added after the push-forward (Pa).
+    pub pressure: f64,
+}
+
 /// An elastic (hyperelastic) base model: strain energy and its 2nd Piola–Kirchhoff stress.
 pub trait ElasticBase {
     /// S = 2 ∂U/∂C split into relaxed and elastic parts, at F; `axis` is the local material
     /// axis 3 (reference configuration, unit vector; isotropic models ignore it).
     fn pk2_split(&self, f: &Matrix3<f64>, axis: &[f64; 3]) -> Pk2Split;
+    /// The same split in [`Sym6`] storage, given J = det F > 0 (`j`). The default converts
+    /// [`Self::pk2_split`]; models override it to skip the matrix round trip.
+    #[inline]
+    fn pk2_split_sym6(&self, f: &Matrix3<f64>, axis: &[f64; 3], j: f64) -> Pk2SplitSym6 {
+        let _ = j;
+        let s = self.pk2_split(f, axis);
+        Pk2SplitSym6 {
+            relaxed: to_sym6(&s.relaxed),
+            elastic: Some(to_sym6(&s.elastic)),
+            pressure: s.pressure,
+        }
+    }
     /// Strain energy per unit reference volume U(F) (J/m³).
     fn energy(&self, f: &Matrix3<f64>, axis: &[f64; 3]) -> f64;
     /// Reference density (kg/m³).
@@ -81,19 +104,30 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
     fn cauchy_stress(
         &self,
         f: &Matrix3<f64>,
-        _l: &Matrix3<f64>,
+        l: &Matrix3<f64>,
         step: &StepFactors,
         state: &mut PointState,
     ) -> Matrix3<f64> {
+        from_sym6(&self.cauchy_stress_sym6(f, l, step, state))
+    }
+
+    #[inline]
+    fn cauchy_stress_sym6(
+        &self,
+        f: &Matrix3<f64>,
+        _l: &Matrix3<f64>,
+        step: &StepFactors,
+        state: &mut PointState,
+    ) -> Sym6 {
         // Inverted or degenerate element: non-finite stress, state untouched.
         let j = f.determinant();
         if j.is_nan() || j <= 0.0 {
-            return Matrix3::repeat(f64::NAN);
+            return [f64::NAN; 6];
         }
-        let split = self.base.pk2_split(f, &state.axis);
+        let split = self.base.pk2_split_sym6(f, &state.axis, j);
         let n = step.n.min(self.prony.len());
-        let e = to_sym6(&split.elastic);
-        let s0 = to_sym6(&split.relaxed);
+        let e = split.elastic.unwrap_or([0.0; 6]);
+        let s0 = split.relaxed;
         let mut s = [0.0; 6];
         if n == 0 {
             for k in 0..6 {
@@ -121,7 +155,7 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
         sig[0] += split.pressure;
         sig[1] += split.pressure;
         sig[2] += split.pressure;
-        from_sym6(&sig)
+        sig
     }
 
     fn density(&self) -> f64 {

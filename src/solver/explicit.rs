@@ -94,8 +94,9 @@ use serde::{Deserialize, Serialize};
 
 use super::contact::{Impactor, ImpactorState};
 use super::error::{invalid, ElementKind, SolverError};
+use super::kernel::{self, Soa8};
 use super::{hex8, tet4};
-use crate::material::tensor::{to_sym6, Sym6};
+use crate::material::tensor::{from_sym6, Sym6};
 use crate::material::{PointState, Solid, SolidMaterial, StepFactors};
 
 /// Elements per parallel work item.
@@ -485,7 +486,8 @@ pub struct Model {
     step_factors: Vec<StepFactors>,
     wave_speed: Vec<f64>,
     mass: Vec<f64>,
-    hex_b0: Vec<[[f64; 3]; 8]>,
+    /// Reference mean gradients B0 (1/m) of the hexahedra, node lanes ([`kernel::Soa8`]).
+    hex_b0: Vec<Soa8>,
     hex_v0: Vec<f64>,
     hex_gamma0: Vec<[[f64; 8]; 4]>,
     hex_k0: Vec<f64>,
@@ -701,7 +703,7 @@ impl Model {
                 young[mesh.hex_material[e] as usize],
                 config.hourglass,
             ));
-            hex_b0.push(b0);
+            hex_b0.push(kernel::to_soa(&b0));
             hex_v0.push(v);
             let m = materials[mesh.hex_material[e] as usize].density() * v / 8.0;
             for &n in conn {
@@ -1252,7 +1254,8 @@ impl Model {
     }
 
     /// Hexahedron kernel: forces of element `e` into `out` (8 blocks), returns (stored
-    /// hourglass energy, J = V/V0 or the smaller of V/V0 and det F, finite flag).
+    /// hourglass energy, J = the smaller of V/V0 and det F, finite flag, Cauchy stress,
+    /// bulk-viscous dissipation). The nodes are the lanes of the [`kernel`] helpers.
     #[inline]
     fn hex_element(
         &self,
@@ -1263,38 +1266,72 @@ impl Model {
         out: &mut [[f64; 3]],
     ) -> (f64, f64, bool, Sym6, f64) {
         let conn = &self.mesh.hex[e];
-        let ue = gather(conn, u);
-        let ve = gather(conn, v);
-        let x = current(conn, &self.mesh.nodes, &ue);
-        let mut f = grad(&ue, &self.hex_b0[e]);
-        f += Matrix3::identity();
-        let (d, vol) = hex8::volume_derivatives(&x);
+        let nodes = &self.mesh.nodes;
+        let mut ue = [[0.0; 8]; 3];
+        let mut ve = [[0.0; 8]; 3];
+        let mut x = [[0.0; 8]; 3];
+        for (i, &n) in conn.iter().enumerate() {
+            let n = n as usize;
+            let (un, vn, xn) = (u[n], v[n], nodes[n]);
+            for c in 0..3 {
+                ue[c][i] = un[c];
+                ve[c][i] = vn[c];
+                x[c][i] = xn[c] + un[c];
+            }
+        }
+        let g = kernel::outer_sum(&ue, &self.hex_b0[e]);
+        let f = Matrix3::new(
+            1.0 + g[0][0],
+            g[0][1],
+            g[0][2],
+            g[1][0],
+            1.0 + g[1][1],
+            g[1][2],
+            g[2][0],
+            g[2][1],
+            1.0 + g[2][2],
+        );
+        let (d, vol) = kernel::hex_volume_derivatives(&x);
         let j = (vol / self.hex_v0[e]).min(f.determinant());
         if !is_positive(j) {
             out.fill([0.0; 3]);
             return (0.0, j, true, [0.0; 6], 0.0);
         }
-        let b: [[f64; 3]; 8] = d.map(|di| di.map(|c| c / vol));
-        let l = grad(&ve, &b);
+        // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I.
+        let inv_vol = 1.0 / vol;
+        let lv = kernel::outer_sum(&ve, &d);
+        let l = Matrix3::new(
+            lv[0][0] * inv_vol,
+            lv[0][1] * inv_vol,
+            lv[0][2] * inv_vol,
+            lv[1][0] * inv_vol,
+            lv[1][1] * inv_vol,
+            lv[1][2] * inv_vol,
+            lv[2][0] * inv_vol,
+            lv[2][1] * inv_vol,
+            lv[2][2] * inv_vol,
+        );
         let m = self.mesh.hex_material[e] as usize;
-        let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
+        let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
         let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[e], vol);
-        if q != 0.0 {
-            stress_forces(&(sigma - Matrix3::identity() * q), &d, out);
-        } else {
-            stress_forces(&sigma, &d, out);
+        let s = from_sym6(&sig6) - Matrix3::identity() * q;
+        let mut fl: Soa8 = [[0.0; 8]; 3];
+        for (r, fr) in fl.iter_mut().enumerate() {
+            let (s0, s1, s2) = (s[(r, 0)], s[(r, 1)], s[(r, 2)]);
+            for i in 0..8 {
+                fr[i] = s0 * d[0][i] + s1 * d[1][i] + s2 * d[2][i];
+            }
         }
         let mut ehg = 0.0;
         if self.config.hourglass > 0.0 {
-            let mut fh = [[0.0; 3]; 8];
-            ehg = hex8::hourglass_force(&self.hex_gamma0[e], &ue, self.hex_k0[e], &mut fh);
-            for i in 0..8 {
-                for c in 0..3 {
-                    out[i][c] += fh[i][c];
-                }
-            }
+            ehg = kernel::hourglass_force(&self.hex_gamma0[e], &ue, self.hex_k0[e], &mut fl);
         }
-        (ehg, j, finite_block(out), to_sym6(&sigma), bulk)
+        let mut finite = true;
+        for (i, o) in out.iter_mut().enumerate() {
+            *o = [fl[0][i], fl[1][i], fl[2][i]];
+            finite &= o[0].is_finite() && o[1].is_finite() && o[2].is_finite();
+        }
+        (ehg, j, finite, sig6, bulk)
     }
 
     /// Bulk-viscous pressure q (Pa) and the step's dissipation Δt q (−V̇) (J) of an element
@@ -1351,12 +1388,13 @@ impl Model {
         let mut f = grad(&ue, &self.tet_b0[e]);
         f += Matrix3::identity();
         if jbar.is_some() {
-            f *= (jb / j).cbrt();
+            f *= kernel::cbrt(jb / j);
         }
         let b: [[f64; 3]; 4] = d.map(|di| di.map(|c| c / vol));
         let l = grad(&ve, &b);
         let m = self.mesh.tet_material[e] as usize;
-        let sigma = self.materials[m].cauchy_stress(&f, &l, &self.step_factors[m], point);
+        let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
+        let sigma = from_sym6(&sig6);
         let nh = self.mesh.hex.len();
         let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[nh + e], vol);
         if q != 0.0 {
@@ -1364,7 +1402,7 @@ impl Model {
         } else {
             stress_forces(&sigma, &d, out);
         }
-        (j, finite_block(out), to_sym6(&sigma), bulk)
+        (j, finite_block(out), sig6, bulk)
     }
 
     /// Internal nodal forces f^int (N) at the state's displacement (into

@@ -42,6 +42,7 @@ pub mod error;
 pub mod explicit;
 pub mod from_mesh;
 pub mod hex8;
+mod kernel;
 pub mod loads;
 pub mod tet4;
 
