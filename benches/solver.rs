@@ -3,8 +3,10 @@
 //! tet4 route, every element given the brain material), and on structured blocks of about
 //! 100 000 elements, for 1 and 2 threads, with the breakdown by stage.
 //!
-//! Run: `cargo bench --bench solver [-- head|block] [-- <element size mm>]` (default: both,
-//! 4 mm). Element-cycles per second per core = elements × steps / wall time / threads.
+//! Run: `cargo bench --bench solver [-- head|block] [hex|tet] [quick] [<element size mm>]`
+//! (default: head and block, 4 mm; `hex`/`tet` limit the block cases, `quick` runs 1 repeat
+//! of 2 steps on 1 thread, for a profiler such as
+//! `valgrind --tool=callgrind --toggle-collect='*Model::forces*'`). Element-cycles per second per core = elements × steps / wall time / threads.
 //! Each figure is the median of 5 repeats of 10 steps. Stages (ms per step):
 //! - internal force: [`Model::internal_forces`] (element kernels with the material, the
 //!   nodal-pressure passes and the nodal gather);

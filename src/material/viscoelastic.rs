@@ -17,7 +17,7 @@
 
 use nalgebra::Matrix3;
 
-use super::prony::{PronySeries, StepFactors};
+use super::prony::{PronySeries, StepFactors, MAX_PRONY_TERMS};
 use super::tensor::{from_sym6, push_forward_sym6, to_sym6, Sym6};
 use super::{Moduli, PointState, SolidMaterial};
 
@@ -140,10 +140,9 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
                 s[k] = e[k] + step.g_inf * s0[k];
                 ds[k] = s0[k] - state.s0_prev[k];
             }
-            for (h, (&a, &b)) in state.history[..n]
-                .iter_mut()
-                .zip(step.decay.iter().zip(&step.gain))
-            {
+            for t in 0..n.min(MAX_PRONY_TERMS) {
+                let (a, b) = (step.decay[t], step.gain[t]);
+                let h = &mut state.history[t];
                 for k in 0..6 {
                     h[k] = a * h[k] + b * ds[k];
                     s[k] += h[k];

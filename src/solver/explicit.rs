@@ -534,19 +534,6 @@ fn current<const N: usize>(
 }
 
 #[inline]
-fn grad<const N: usize>(u: &[[f64; 3]; N], b: &[[f64; 3]; N]) -> Matrix3<f64> {
-    let mut m = Matrix3::zeros();
-    for i in 0..N {
-        for r in 0..3 {
-            for c in 0..3 {
-                m[(r, c)] += u[i][r] * b[i][c];
-            }
-        }
-    }
-    m
-}
-
-#[inline]
 fn stress_forces<const N: usize>(s: &Matrix3<f64>, d: &[[f64; 3]; N], out: &mut [[f64; 3]]) {
     for i in 0..N {
         for r in 0..3 {
@@ -1385,13 +1372,35 @@ impl Model {
             out.fill([0.0; 3]);
             return (j.min(jb), true, [0.0; 6], 0.0);
         }
-        let mut f = grad(&ue, &self.tet_b0[e]);
-        f += Matrix3::identity();
+        let g = kernel::outer_sum_nodes(&ue, &self.tet_b0[e]);
+        let mut f = Matrix3::new(
+            g[0][0] + 1.0,
+            g[0][1],
+            g[0][2],
+            g[1][0],
+            g[1][1] + 1.0,
+            g[1][2],
+            g[2][0],
+            g[2][1],
+            g[2][2] + 1.0,
+        );
         if jbar.is_some() {
             f *= kernel::cbrt(jb / j);
         }
-        let b: [[f64; 3]; 4] = d.map(|di| di.map(|c| c / vol));
-        let l = grad(&ve, &b);
+        // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I.
+        let inv_vol = 1.0 / vol;
+        let lv = kernel::outer_sum_nodes(&ve, &d);
+        let l = Matrix3::new(
+            lv[0][0] * inv_vol,
+            lv[0][1] * inv_vol,
+            lv[0][2] * inv_vol,
+            lv[1][0] * inv_vol,
+            lv[1][1] * inv_vol,
+            lv[1][2] * inv_vol,
+            lv[2][0] * inv_vol,
+            lv[2][1] * inv_vol,
+            lv[2][2] * inv_vol,
+        );
         let m = self.mesh.tet_material[e] as usize;
         let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
         let sigma = from_sym6(&sig6);
@@ -1475,7 +1484,8 @@ impl Model {
                     .enumerate()
                     .for_each(|(c, vc)| {
                         for (k, vol) in vc.iter_mut().enumerate() {
-                            let [x, _, _] = self.tet_fields(c * CHUNK + k, u, v);
+                            let conn = &self.mesh.tet[c * CHUNK + k];
+                            let x = current(conn, &self.mesh.nodes, &gather(conn, u));
                             *vol = tet4::volume_derivatives(&x).1;
                         }
                     });

@@ -8,6 +8,9 @@
 //! pairwise, divisions by constants are multiplications by their reciprocals), so results
 //! agree with the scalar forms to rounding.
 
+// Index loops over lanes are the point here (they auto-vectorise, iterators need not).
+#![allow(clippy::needless_range_loop)]
+
 use super::hex8::VOLUME_STENCIL;
 
 /// One Cartesian component of the eight nodes of a hexahedron.
@@ -63,28 +66,38 @@ pub fn hex_volume_derivatives(x: &Soa8) -> (Soa8, f64) {
             p[c][i] = x[c][i] - x[c][0];
         }
     }
-    // s[k][c]: the six stencil sums (p1 + p2, p0 + p1, p0 + p4, p3 + p4, p2 + p5, p3 + p5).
-    let mut s = [[[0.0; 8]; 3]; 6];
-    for c in 0..3 {
-        let pc = &p[c];
+    // Lanes of p_a + p_b over the stencils (a, b: stencil positions).
+    #[inline(always)]
+    fn pair(pc: &Lanes8, a: usize, b: usize) -> Lanes8 {
+        let mut o = [0.0; 8];
         for i in 0..8 {
-            let t = &ST[i];
-            s[0][c][i] = pc[t[1]] + pc[t[2]];
-            s[1][c][i] = pc[t[0]] + pc[t[1]];
-            s[2][c][i] = pc[t[0]] + pc[t[4]];
-            s[3][c][i] = pc[t[3]] + pc[t[4]];
-            s[4][c][i] = pc[t[2]] + pc[t[5]];
-            s[5][c][i] = pc[t[3]] + pc[t[5]];
+            o[i] = pc[ST[i][a]] + pc[ST[i][b]];
         }
+        o
     }
+    // sums[c][k]: the six stencil sums (p1 + p2, p0 + p1, p0 + p4, p3 + p4, p2 + p5, p3 + p5)
+    // of component c (built without a zeroed scratch array).
+    #[inline(always)]
+    fn sums(pc: &Lanes8) -> [Lanes8; 6] {
+        [
+            pair(pc, 1, 2),
+            pair(pc, 0, 1),
+            pair(pc, 0, 4),
+            pair(pc, 3, 4),
+            pair(pc, 2, 5),
+            pair(pc, 3, 5),
+        ]
+    }
+    let sc = [sums(&p[0]), sums(&p[1]), sums(&p[2])];
     let mut d = [[0.0; 8]; 3];
     for c in 0..3 {
         let (c1, c2) = ((c + 1) % 3, (c + 2) % 3);
         for i in 0..8 {
             // Component c of a × b is a_c1 b_c2 − a_c2 b_c1.
-            let a = s[0][c1][i] * s[1][c2][i] - s[0][c2][i] * s[1][c1][i];
-            let b = s[2][c1][i] * s[3][c2][i] - s[2][c2][i] * s[3][c1][i];
-            let e = s[4][c1][i] * s[5][c2][i] - s[4][c2][i] * s[5][c1][i];
+            let (s1, s2) = (&sc[c1], &sc[c2]);
+            let a = s1[0][i] * s2[1][i] - s2[0][i] * s1[1][i];
+            let b = s1[2][i] * s2[3][i] - s2[2][i] * s1[3][i];
+            let e = s1[4][i] * s2[5][i] - s2[4][i] * s1[5][i];
             d[c][i] = (a + b - e) * TWELFTH;
         }
     }
@@ -131,6 +144,20 @@ pub fn hourglass_force(gamma: &[[f64; 8]; 4], u: &Soa8, k: f64, f: &mut Soa8) ->
     0.5 * k * energy
 }
 
+/// Σ_I a_I ⊗ b_I (N nodes, node-major arrays), summed in node order, as a matrix.
+#[inline(always)]
+pub fn outer_sum_nodes<const N: usize>(a: &[[f64; 3]; N], b: &[[f64; 3]; N]) -> [[f64; 3]; 3] {
+    let mut m = [[0.0; 3]; 3];
+    for i in 0..N {
+        for r in 0..3 {
+            for c in 0..3 {
+                m[r][c] += a[i][r] * b[i][c];
+            }
+        }
+    }
+    m
+}
+
 /// Cube root x^(1/3) of a positive finite `x` (the F-bar factor (J̄/J)^(1/3)); other
 /// inputs (0, negative, NaN, ∞) go to [`f64::cbrt`].
 ///
@@ -155,8 +182,6 @@ pub fn cbrt(x: f64) -> f64 {
 }
 
 #[cfg(test)]
-// Index loops mirror the tensor notation of the checks.
-#[allow(clippy::needless_range_loop)]
 mod tests {
     use super::super::hex8;
     use super::*;
