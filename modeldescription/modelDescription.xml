@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{fede14bf-5e7c-381b-1455-9b6e35ec9ed8}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{d7d9cea7-90f4-9eaf-9820-b0e87b3aa11e}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="HeadModel" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
@@ -38,12 +38,12 @@
   <DefaultExperiment startTime="0.0" stopTime="0.01" stepSize="0.0001"/>
   <ModelVariables>
     <!-- index 1 -->
-    <ScalarVariable name="mesh.elementSize" valueReference="1" description="Hexahedron edge h: the label volume is resampled to this spacing and meshed" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="mesh.elementSize" valueReference="1" description="Element size h: the hexahedron edge (method 1) or the BCC lattice spacing (method 2) the label volume is meshed at" causality="parameter" variability="fixed" initial="exact">
       <Real unit="m" min="0.0005" max="0.05" start="0.006"/>
     </ScalarVariable>
     <!-- index 2 -->
-    <ScalarVariable name="mesh.method" valueReference="2" description="Meshing route: 1 = voxel hexahedra (hex8, one element per resampled voxel)" causality="parameter" variability="fixed" initial="exact">
-      <Integer min="1" max="1" start="1"/>
+    <ScalarVariable name="mesh.method" valueReference="2" description="Meshing route: 1 = voxel hexahedra (hex8, one element per resampled voxel); 2 = conforming multi-material tetrahedra on a body-centred-cubic lattice of spacing h (tet4, average nodal pressure)" causality="parameter" variability="fixed" initial="exact">
+      <Integer min="1" max="2" start="1"/>
     </ScalarVariable>
     <!-- index 3 -->
     <ScalarVariable name="mesh.mergeBrain" valueReference="3" description="Merge grey into white matter (cerebrum and cerebellum) before meshing" causality="parameter" variability="fixed" initial="exact">

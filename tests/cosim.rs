@@ -5,7 +5,7 @@ use headmodel::anatomy::StructureTable;
 use headmodel::cosim::{vr, CosimError, FmiState, HeadSimulation, Snapshot, Status};
 use headmodel::injury::sensors::{Sensor, SensorSet};
 use headmodel::injury::{InjuryTracker, Selection, TrackerOptions};
-use headmodel::mesh::{build_mesh, MeshOptions};
+use headmodel::mesh::{build_mesh, MeshMethod, MeshOptions};
 use headmodel::solver::PressureHistory;
 
 const H: f64 = 0.012;
@@ -238,8 +238,15 @@ fn state_machine_and_setter_errors() {
             "{what}: not applied"
         );
     }
-    sim.reset().unwrap();
-    assert!(sim.set_integers(&[(vr::MESH_METHOD, 2)]).is_err());
+    for bad in [0, 3] {
+        sim.reset().unwrap();
+        let e = sim.set_integers(&[(vr::MESH_METHOD, bad)]).unwrap_err();
+        assert!(e.to_string().contains("mesh.method"), "{e}");
+    }
+    assert!(headmodel::cosim::mesh_method(3)
+        .unwrap_err()
+        .to_string()
+        .contains("1 (voxel hexahedra) or 2 (conforming tetrahedra)"));
     sim.reset().unwrap();
     assert!(sim.set_strings(&[(vr::LABEL_VOLUME + 1, "x")]).is_err());
     // A missing user label volume: Error naming the path at exit of initialisation.
@@ -332,4 +339,84 @@ fn instances_in_threads_agree_for_any_thread_count() {
         .map(|h| h.join().unwrap())
         .collect();
     assert!(outs[0] == outs[1], "1 and 3 threads differ");
+}
+
+/// `mesh.method` = 2: the head meshed with conforming BCC tetrahedra (tet4, average nodal
+/// pressure) at 12 mm; force steps equal the library's loop on the same model bit for bit,
+/// the brain pressure extremes are those of the brain tetrahedra, and a restore reruns
+/// identically.
+#[test]
+fn tet_mesh_steps_equal_the_library_loop() {
+    let mut sim = HeadSimulation::new("tet", None);
+    sim.set_reals(&[(vr::ELEMENT_SIZE, H)]).unwrap();
+    sim.set_integers(&[(vr::MESH_METHOD, 2), (vr::THREADS, 2)])
+        .unwrap();
+    sim.setup_experiment(0.0, Some(0.01)).unwrap();
+    sim.enter_initialization_mode().unwrap();
+    sim.exit_initialization_mode().unwrap();
+    assert_eq!(sim.get_integer(vr::MESH_METHOD).unwrap(), 2);
+    let model = sim.model().unwrap().clone();
+    assert!(model.mesh().hex.is_empty());
+    // The library's tet mesh of the same head and size: the model is built from it.
+    let table = StructureTable::default_table();
+    let (labels, compartments) = headmodel::anatomy::default_head().unwrap();
+    let mut options = MeshOptions::with_element_size(H);
+    options.method = MeshMethod::Tet;
+    let (mesh, _) = build_mesh(&labels, Some(&compartments), &table, &options).unwrap();
+    assert_eq!(model.mesh().tet.len(), mesh.solids.len());
+    assert_eq!(model.mesh().nodes, mesh.nodes);
+    assert!(mesh.solids.len() > 1000, "{} tets", mesh.solids.len());
+    let mut state = sim.solver_state().unwrap().clone();
+    let (nodes, weights) = sim
+        .patch()
+        .map(|(n, w, _)| (n.to_vec(), w.to_vec()))
+        .unwrap();
+    let per = (COMM / model.dt()).round() as usize;
+    assert_eq!(model.dt(), 1e-6);
+    run(&mut sim, 0, 4, pulse);
+    let after = sim.get_fmu_state().unwrap();
+    run(&mut sim, 4, 2, pulse);
+    let mut scratch = model.scratch();
+    for k in 0..6 {
+        let fy = pulse(k).0;
+        for _ in 0..per {
+            let fe = scratch.external_mut();
+            fe.fill([0.0; 3]);
+            for (&n, &w) in nodes.iter().zip(&weights) {
+                fe[n as usize][1] += w * fy;
+            }
+            model.step(&mut state, &mut scratch).unwrap();
+        }
+    }
+    assert_eq!(
+        sim.solver_state().unwrap(),
+        &state,
+        "facade and library differ"
+    );
+    // Brain pressure extremes over the brain tetrahedra of the library's scratch.
+    let brain = mesh
+        .element_sets
+        .iter()
+        .filter(|s| headmodel::anatomy::inspect::BRAIN_KEYS.contains(&s.name.as_str()))
+        .flat_map(|s| s.ids.iter().copied());
+    let (mut pmax, mut pmin) = (f64::NEG_INFINITY, f64::INFINITY);
+    for e in brain {
+        let p = headmodel::injury::metrics::pressure(&scratch.tet_stress(e as usize));
+        pmax = pmax.max(p);
+        pmin = pmin.min(p);
+    }
+    assert_eq!(sim.get_real(vr::MAX_BRAIN_PRESSURE).unwrap(), pmax);
+    assert_eq!(sim.get_real(vr::MIN_BRAIN_PRESSURE).unwrap(), pmin);
+    assert!(pmax > 0.0 && pmin < 0.0, "{pmin} .. {pmax}");
+    for k in 0..4 {
+        let p = sim.get_real(vr::SENSOR_PRESSURE[k]).unwrap();
+        assert!(p.is_finite() && p != 0.0, "sensor {k}: {p}");
+    }
+    assert!(sim.get_real(vr::ENERGY_ERROR).unwrap() < 1e-6);
+    assert!(sim.get_real(vr::PEAK_MPS).unwrap() > 0.0);
+    // Roll back to 4 steps and rerun the last two: the same state.
+    let end = sim.get_fmu_state().unwrap();
+    sim.set_fmu_state(&after).unwrap();
+    run(&mut sim, 4, 2, pulse);
+    assert_eq!(sim.get_fmu_state().unwrap(), end);
 }

@@ -86,6 +86,10 @@ struct Logger {
     env: Fmi2ComponentEnvironment,
     name: CString,
     enabled: Vec<bool>,
+    /// Unit tests only (never in the library): every message that passed the filter, as
+    /// (status, category, text) exactly as handed to the host's logger.
+    #[cfg(test)]
+    captured: std::cell::RefCell<Vec<(Status, String, String)>>,
 }
 
 impl Logger {
@@ -97,12 +101,18 @@ impl Logger {
     }
 
     fn log(&self, status: Status, category: &str, message: &str) {
-        let Some(cb) = self.callback else { return };
         if !(status >= Status::Error || self.enabled(category)) {
             return;
         }
         let msg = format_safe(message);
         let cat = format_safe(category);
+        #[cfg(test)]
+        self.captured.borrow_mut().push((
+            status,
+            cat.to_string_lossy().into_owned(),
+            msg.to_string_lossy().into_owned(),
+        ));
+        let Some(cb) = self.callback else { return };
         // SAFETY: the logger is the host's fmi2CallbackLogger given to fmi2Instantiate;
         // every pointer passed is a valid NUL-terminated string owned here for the call,
         // and the message contains no conversion specification (every `%` is doubled), so
@@ -279,6 +289,8 @@ pub unsafe extern "C" fn fmi2Instantiate(
             env: fns.component_environment,
             name: format_safe(name),
             enabled: vec![logging_on != 0; LOG_CATEGORIES.len()],
+            #[cfg(test)]
+            captured: Default::default(),
         };
         let refuse = |logger: &Logger, why: String| {
             logger.log(
@@ -1062,9 +1074,120 @@ mod tests {
                 .iter()
                 .map(|c| c.name == "logEvents")
                 .collect(),
+            captured: Default::default(),
         };
         assert!(l.enabled("logEvents"));
         assert!(!l.enabled("logCalls"));
         assert!(!l.enabled("noSuchCategory"));
+    }
+
+    /// An instance as fmi2Instantiate makes it (no resources: the embedded head), with no
+    /// host logger and every category off; the messages are read from `captured`.
+    fn instance() -> Fmi2Component {
+        let inst = Box::new(Instance {
+            sim: HeadSimulation::new("panicky", None),
+            logger: Logger {
+                callback: None,
+                env: std::ptr::null_mut(),
+                name: CString::new("panicky").unwrap(),
+                enabled: vec![false; LOG_CATEGORIES.len()],
+                captured: Default::default(),
+            },
+            strings: Vec::new(),
+            serialized: None,
+        });
+        Box::into_raw(inst) as Fmi2Component
+    }
+
+    /// The instance behind `c`.
+    ///
+    /// # Safety
+    /// `c` from [`instance`], not yet freed, not used elsewhere during the borrow.
+    unsafe fn inner<'a>(c: Fmi2Component) -> &'a mut Instance {
+        // SAFETY: the caller's contract.
+        unsafe { &mut *(c as *mut Instance) }
+    }
+
+    /// A panic inside the entry guard every fmi2 function uses becomes fmi2Fatal with a
+    /// logged message (always passed: Fatal is not filtered), the instance goes to Fatal
+    /// and stays there: every later call (a step, a getter, Reset, SetFMUstate) is refused
+    /// with fmi2Error "illegal call sequence" and only fmi2FreeInstance works. The test
+    /// process itself is not aborted (it goes on to the checks).
+    #[test]
+    fn a_panic_in_an_entry_is_fatal_logged_and_final() {
+        let c = instance();
+        // Real entries first, to show the instance works before the panic.
+        assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        let vr = [headmodel::cosim::vr::ELEMENT_SIZE];
+        let mut h = [0.0];
+        // SAFETY: one reference, one value.
+        assert_eq!(
+            unsafe { fmi2GetReal(c, vr.as_ptr(), 1, h.as_mut_ptr()) },
+            OK
+        );
+        assert_eq!(h[0], 0.006);
+        // The guard with a panicking body (a String payload, as panic! with arguments).
+        let mut ran = false;
+        let status = with_instance(
+            c,
+            F::DoStep,
+            || "trace".into(),
+            |inst| {
+                ran = true;
+                assert_eq!(inst.sim.state(), headmodel::cosim::FmiState::Instantiated);
+                panic!("forced panic number {}", 7)
+            },
+        );
+        assert!(ran);
+        assert_eq!(status, FATAL);
+        // SAFETY: `c` is live and not borrowed elsewhere.
+        let inst = unsafe { inner(c) };
+        assert_eq!(inst.sim.state(), headmodel::cosim::FmiState::Fatal);
+        {
+            let log = inst.logger.captured.borrow();
+            assert_eq!(log.len(), 1, "{log:?}");
+            assert_eq!(log[0].0, Status::Fatal);
+            assert_eq!(log[0].1, "logStatusFatal");
+            assert_eq!(
+                log[0].2,
+                "fmi2DoStep: internal error (panic): forced panic number 7"
+            );
+        }
+        // A &str payload too, from a second panic through the guard of another function.
+        assert_eq!(
+            with_instance(c, F::GetReal, String::new, |_| panic!("static text")),
+            FATAL
+        );
+        assert_eq!(
+            inst.logger.captured.borrow().last().unwrap().2,
+            "fmi2GetReal: internal error (panic): static text"
+        );
+        // Fatal is final: each of these is refused and leaves the instance Fatal.
+        let mut state: Fmi2FmuState = std::ptr::null_mut();
+        let refused = [
+            fmi2DoStep(c, 0.0, 1e-4, 1),
+            // SAFETY: as above.
+            unsafe { fmi2GetReal(c, vr.as_ptr(), 1, h.as_mut_ptr()) },
+            fmi2Reset(c),
+            // SAFETY: a valid pointer to a null state.
+            unsafe { fmi2GetFMUstate(c, &mut state) },
+            fmi2Terminate(c),
+            fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
+        ];
+        assert_eq!(refused, [ERROR; 6]);
+        assert!(state.is_null());
+        // SAFETY: as above.
+        let inst = unsafe { inner(c) };
+        assert_eq!(inst.sim.state(), headmodel::cosim::FmiState::Fatal);
+        let log = inst.logger.captured.borrow();
+        assert_eq!(log.len(), 2 + refused.len());
+        for (s, cat, m) in &log[2..] {
+            assert_eq!((*s, cat.as_str()), (Status::Error, "logStatusError"));
+            assert!(m.contains("illegal call sequence"), "{m}");
+            assert!(m.contains("Fatal"), "{m}");
+        }
+        drop(log);
+        // SAFETY: `c` came from Box::into_raw and is freed once.
+        unsafe { fmi2FreeInstance(c) };
     }
 }

@@ -33,7 +33,9 @@ pub mod simulation;
 pub mod variables;
 
 pub use fsm::{allowed, FmiFunction, FmiState, Status};
-pub use simulation::{HeadSimulation, LogRecord, Parameters, Snapshot, COMM_TOLERANCE_STEPS};
+pub use simulation::{
+    mesh_method, HeadSimulation, LogRecord, Parameters, Snapshot, COMM_TOLERANCE_STEPS,
+};
 pub use variables::{instantiation_token, vr, VarType, Variable, VARIABLES};
 
 use thiserror::Error;

@@ -3,8 +3,10 @@
 //! **Life cycle** (FMI 2.0 CS, checked against [`super::fsm`] on every call): parameters
 //! and inputs are set in `Instantiated`/`InitializationMode`; at
 //! [`HeadSimulation::exit_initialization_mode`] the label volume (the default head from the
-//! resources folder, or the embedded one, or the user's file) is meshed at the element size,
-//! converted with the material library, and the solver model is built with selective mass
+//! resources folder, or the embedded one, or the user's file) is meshed at the element size
+//! by the route of `mesh.method` ([`mesh_method`]: 1 voxel hex8, 2 conforming BCC tet4,
+//! whose pressure is the solver's average nodal pressure), converted with the material
+//! library, and the solver model is built with selective mass
 //! scaling to the target step (unless 0), in the instance's own rayon pool. Meshing at exit
 //! (not at enter) lets every parameter be set in initialisation mode too.
 //!
@@ -63,7 +65,7 @@ use crate::image::{read_labels, LabelVolume};
 use crate::injury::sensors::{Sensor, SensorSet};
 use crate::injury::{self, InjuryState, InjuryTracker, Selection, Thresholds, TrackerOptions};
 use crate::material::MaterialLibrary;
-use crate::mesh::{build_mesh, Merge, MeshOptions};
+use crate::mesh::{build_mesh, Merge, MeshMethod, MeshOptions, Solids};
 use crate::solver::{
     from_mesh, IncidentWave, MassScaling, Model, PressureHistory, Scratch, SolverConfig,
     SolverState,
@@ -86,7 +88,8 @@ pub const SKULL_KEYS: [&str; 2] = ["skull_table", "skull_diploe"];
 pub struct Parameters {
     /// Element size h (m).
     pub element_size: f64,
-    /// Mesh method (1 = voxel hexahedra).
+    /// Mesh method: 1 = voxel hexahedra (hex8), 2 = conforming BCC tetrahedra (tet4 with
+    /// average nodal pressure), as [`MeshMethod::Hex`] and [`MeshMethod::Tet`].
     pub mesh_method: i32,
     /// Merge grey into white matter.
     pub merge_brain: bool,
@@ -319,7 +322,10 @@ struct Built {
     initial: SolverState,
     skull_nodes: Vec<u32>,
     skull_mass: f64,
-    brain_hex: Vec<u32>,
+    /// Brain solid elements (hexahedra or tetrahedra, as the mesh), ascending.
+    brain_elements: Vec<u32>,
+    /// The mesh is of tetrahedra (brain stresses from the tet list).
+    tet_mesh: bool,
     patch_nodes: Vec<u32>,
     patch_weights: Vec<f64>,
     site: [f64; 3],
@@ -376,6 +382,21 @@ fn history_value(h: &[(f64, f64)], tau: f64) -> f64 {
         0.0
     } else {
         h[k - 1].1
+    }
+}
+
+/// The mesher route of the `mesh.method` parameter: 1 → [`MeshMethod::Hex`] (voxel hex8),
+/// 2 → [`MeshMethod::Tet`] (conforming BCC tet4, the solver's average nodal pressure
+/// formulation); anything else is an error naming the parameter.
+pub fn mesh_method(code: i32) -> Result<MeshMethod, CosimError> {
+    match code {
+        1 => Ok(MeshMethod::Hex),
+        2 => Ok(MeshMethod::Tet),
+        _ => Err(CosimError::InvalidValue {
+            name: "mesh.method".into(),
+            value: code.to_string(),
+            reason: "must be 1 (voxel hexahedra) or 2 (conforming tetrahedra)".into(),
+        }),
     }
 }
 
@@ -472,7 +493,8 @@ impl HeadSimulation {
         }
     }
 
-    /// Checks that `f` is allowed now; otherwise the instance goes to Error.
+    /// Checks that `f` is allowed now; otherwise the instance goes to Error (a Fatal one
+    /// stays Fatal).
     pub fn guard(&mut self, f: FmiFunction) -> Result<(), CosimError> {
         if allowed(f, self.snap.state) {
             Ok(())
@@ -481,7 +503,11 @@ impl HeadSimulation {
                 function: f,
                 state: self.snap.state,
             };
-            self.snap.state = FmiState::Error;
+            // Fatal is final: only fmi2FreeInstance may follow, so a refused call must
+            // not lower it to Error (where getters, Reset and SetFMUstate work again).
+            if self.snap.state != FmiState::Fatal {
+                self.snap.state = FmiState::Error;
+            }
             Err(e)
         }
     }
@@ -578,6 +604,7 @@ impl HeadSimulation {
             .build()
             .map_err(|e| CosimError::Setup(format!("thread pool of {threads} threads: {e}")))?;
         let mut options = MeshOptions::with_element_size(p.element_size);
+        options.method = mesh_method(p.mesh_method)?;
         if p.merge_brain {
             options.merges = vec![
                 Merge {
@@ -637,14 +664,15 @@ impl HeadSimulation {
             skull_nodes = (0..mesh.nodes.len() as u32).collect();
         }
         let skull_mass: f64 = skull_nodes.iter().map(|&n| model.mass()[n as usize]).sum();
-        let mut brain_hex: Vec<u32> = mesh
+        let tet_mesh = matches!(mesh.solids, Solids::Tet4(_));
+        let mut brain_elements: Vec<u32> = mesh
             .element_sets
             .iter()
             .filter(|s| BRAIN_KEYS.contains(&s.name.as_str()))
             .flat_map(|s| s.ids.iter().copied())
             .collect();
-        brain_hex.sort_unstable();
-        if brain_hex.is_empty() {
+        brain_elements.sort_unstable();
+        if brain_elements.is_empty() {
             self.log.push(LogRecord {
                 status: Status::Warning,
                 message: "no brain elements in the mesh: brain pressures stay 0".into(),
@@ -702,10 +730,11 @@ impl HeadSimulation {
         )
         .map_err(|e| CosimError::Setup(format!("incident wave: {e}")))?;
         self.event(format!(
-            "model built in {:.2} s: h = {} m, {} hexahedra, {} nodes, {} exterior facets, dt = {:e} s, added mass {:.3} %, {} patch nodes, {} facets facing the blast, {threads} threads",
+            "model built in {:.2} s: h = {} m, {} {}, {} nodes, {} exterior facets, dt = {:e} s, added mass {:.3} %, {} patch nodes, {} facets facing the blast, {threads} threads",
             t_start.elapsed().as_secs_f64(),
             p.element_size,
-            model.mesh().hex.len(),
+            mesh.solids.len(),
+            if tet_mesh { "tetrahedra" } else { "hexahedra" },
             model.mesh().nodes.len(),
             mesh.exterior.len(),
             model.dt(),
@@ -713,7 +742,7 @@ impl HeadSimulation {
             patch.nodes.len(),
             wave.loaded_facets()
         ));
-        let tracker = if brain_hex.is_empty() {
+        let tracker = if brain_elements.is_empty() {
             None
         } else {
             let options = TrackerOptions {
@@ -771,7 +800,8 @@ impl HeadSimulation {
             initial,
             skull_nodes,
             skull_mass,
-            brain_hex,
+            brain_elements,
+            tet_mesh,
             patch_nodes: patch.nodes,
             patch_weights: patch.weights,
             site,
@@ -794,13 +824,7 @@ impl HeadSimulation {
         ),
         CosimError,
     > {
-        if p.mesh_method != 1 {
-            return Err(CosimError::InvalidValue {
-                name: "mesh.method".into(),
-                value: p.mesh_method.to_string(),
-                reason: "only 1 (voxel hexahedra) is available".into(),
-            });
-        }
+        mesh_method(p.mesh_method)?;
         let (table, library, default) = match &self.resources {
             Some(dir) => {
                 let sp = dir.join("structures.json");
@@ -889,12 +913,17 @@ impl HeadSimulation {
             }
         }
         let (mut pmax, mut pmin) = (f64::NEG_INFINITY, f64::INFINITY);
-        for &e in &b.brain_hex {
-            let p = injury::metrics::pressure(&b.scratch.hex_stress(e as usize));
+        for &e in &b.brain_elements {
+            let sigma = if b.tet_mesh {
+                b.scratch.tet_stress(e as usize)
+            } else {
+                b.scratch.hex_stress(e as usize)
+            };
+            let p = injury::metrics::pressure(&sigma);
             pmax = pmax.max(p);
             pmin = pmin.min(p);
         }
-        if b.brain_hex.is_empty() {
+        if b.brain_elements.is_empty() {
             (pmax, pmin) = (0.0, 0.0);
         }
         self.snap.outputs = Outputs {
@@ -1320,15 +1349,19 @@ impl HeadSimulation {
         if let Some(st) = &s.solver {
             self.ensure_built(&s.params)?;
             let b = self.built.as_mut().expect("built above");
-            if st.displacement.len() != b.model.mesh().nodes.len()
-                || st.hex_points.len() != b.model.mesh().hex.len()
+            let m = b.model.mesh();
+            if st.displacement.len() != m.nodes.len()
+                || st.hex_points.len() != m.hex.len()
+                || st.tet_points.len() != m.tet.len()
             {
                 return Err(CosimError::Snapshot(format!(
-                    "state of {} nodes and {} hexahedra does not fit the model of {} nodes and {} hexahedra",
+                    "state of {} nodes, {} hexahedra and {} tetrahedra does not fit the model of {} nodes, {} hexahedra and {} tetrahedra",
                     st.displacement.len(),
                     st.hex_points.len(),
-                    b.model.mesh().nodes.len(),
-                    b.model.mesh().hex.len()
+                    st.tet_points.len(),
+                    m.nodes.len(),
+                    m.hex.len(),
+                    m.tet.len()
                 )));
             }
             // Fresh buffers: the failure records of a failed run must not survive.

@@ -314,7 +314,7 @@ macro_rules! output_real {
 pub mod vr {
     /// Element size h (m).
     pub const ELEMENT_SIZE: u32 = 1;
-    /// Mesh method (1 = voxel hexahedra).
+    /// Mesh method (1 = voxel hexahedra, 2 = conforming tetrahedra).
     pub const MESH_METHOD: u32 = 2;
     /// Merge grey into white matter.
     pub const MERGE_BRAIN: u32 = 3;
@@ -417,7 +417,7 @@ const SENSOR_VARIABLES: [[Variable; 4]; 4] = [
 /// Every variable of the FMU, in modelDescription.xml order (index = position + 1).
 pub const VARIABLES: &[Variable] = &[
     param_real!("mesh.elementSize", vr::ELEMENT_SIZE, 0.006, "m", Some(5e-4), Some(0.05),
-        "Hexahedron edge h: the label volume is resampled to this spacing and meshed"),
+        "Element size h: the hexahedron edge (method 1) or the BCC lattice spacing (method 2) the label volume is meshed at"),
     Variable {
         name: "mesh.method",
         vr: vr::MESH_METHOD,
@@ -428,8 +428,8 @@ pub const VARIABLES: &[Variable] = &[
         start: Start::Integer(1),
         unit: None,
         min: Some(1.0),
-        max: Some(1.0),
-        description: "Meshing route: 1 = voxel hexahedra (hex8, one element per resampled voxel)",
+        max: Some(2.0),
+        description: "Meshing route: 1 = voxel hexahedra (hex8, one element per resampled voxel); 2 = conforming multi-material tetrahedra on a body-centred-cubic lattice of spacing h (tet4, average nodal pressure)",
     },
     Variable {
         name: "mesh.mergeBrain",
