@@ -1118,6 +1118,7 @@ mod tests {
         let c = instance();
         // Real entries first, to show the instance works before the panic.
         assert_eq!(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0), OK);
+        assert_eq!(fmi2EnterInitializationMode(c), OK);
         let vr = [headmodel::cosim::vr::ELEMENT_SIZE];
         let mut h = [0.0];
         // SAFETY: one reference, one value.
@@ -1134,7 +1135,10 @@ mod tests {
             || "trace".into(),
             |inst| {
                 ran = true;
-                assert_eq!(inst.sim.state(), headmodel::cosim::FmiState::Instantiated);
+                assert_eq!(
+                    inst.sim.state(),
+                    headmodel::cosim::FmiState::InitializationMode
+                );
                 panic!("forced panic number {}", 7)
             },
         );

@@ -64,12 +64,18 @@ pub enum MasterError {
     },
 }
 
+/// The workspace root (the folder above this crate's).
+fn workspace_root() -> &'static Path {
+    let here = Path::new(env!("CARGO_MANIFEST_DIR"));
+    here.parent().unwrap_or(here)
+}
+
 /// `target/fmu/HeadModel.fmu` of this workspace (where `cargo run -p headmodel-fmu
 /// --release` writes it), or `$CARGO_TARGET_DIR/fmu/HeadModel.fmu` when that is set.
 pub fn default_fmu_path() -> PathBuf {
     let target = std::env::var_os("CARGO_TARGET_DIR")
         .map(PathBuf::from)
-        .unwrap_or_else(|| Path::new(env!("CARGO_MANIFEST_DIR")).join("../target"));
+        .unwrap_or_else(|| workspace_root().join("target"));
     target.join("fmu/HeadModel.fmu")
 }
 
@@ -425,7 +431,10 @@ mod tests {
             assert!(p.ends_with("target/fmu/HeadModel.fmu"), "{}", p.display());
             assert_eq!(
                 p.parent().unwrap().parent().unwrap().parent().unwrap(),
-                Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
+                Path::new(env!("CARGO_MANIFEST_DIR")).parent().unwrap()
+            );
+            assert!(
+                p.starts_with(workspace_root()) && workspace_root().join("Cargo.toml").is_file()
             );
         }
     }
