@@ -275,7 +275,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
     _visible: Fmi2Boolean,
     logging_on: Fmi2Boolean,
 ) -> Fmi2Component {
-    let r = catch_unwind(|| {
+    let r = instantiate_guard(|| {
         if functions.is_null() {
             return std::ptr::null_mut();
         }
@@ -345,7 +345,40 @@ pub unsafe extern "C" fn fmi2Instantiate(
         );
         Box::into_raw(inst) as Fmi2Component
     });
-    r.unwrap_or(std::ptr::null_mut())
+    r.unwrap_or_else(|message| {
+        // A panic before an instance exists: NULL, and the message to the host's logger
+        // when it gave one (Fatal messages pass every filter).
+        let _ = catch_unwind(AssertUnwindSafe(|| {
+            if functions.is_null() {
+                return;
+            }
+            // SAFETY: non-null, the host's fmi2CallbackFunctions (as above).
+            let fns = unsafe { &*functions };
+            // SAFETY: the FMI contract: NULL or a NUL-terminated string.
+            let name = unsafe { text(instance_name) }.unwrap_or("");
+            let logger = Logger {
+                callback: fns.logger,
+                env: fns.component_environment,
+                name: format_safe(name),
+                enabled: vec![false; LOG_CATEGORIES.len()],
+                #[cfg(test)]
+                captured: Default::default(),
+            };
+            logger.log(Status::Fatal, "logStatusFatal", &message);
+        }));
+        std::ptr::null_mut()
+    })
+}
+
+/// The guard of fmi2Instantiate: `body`'s component, or, when it panics, the message to
+/// log ("fmi2Instantiate: internal error (panic): …"); the host gets NULL then.
+fn instantiate_guard(body: impl FnOnce() -> Fmi2Component) -> Result<Fmi2Component, String> {
+    catch_unwind(AssertUnwindSafe(body)).map_err(|p| {
+        format!(
+            "fmi2Instantiate: internal error (panic): {}",
+            panic_text(&*p)
+        )
+    })
 }
 
 /// fmi2FreeInstance: frees the instance (NULL is safe), in any state.
@@ -1079,6 +1112,17 @@ mod tests {
         assert!(l.enabled("logEvents"));
         assert!(!l.enabled("logCalls"));
         assert!(!l.enabled("noSuchCategory"));
+    }
+
+    /// fmi2Instantiate's guard: a panicking body gives the message to log (and NULL to the
+    /// host), a normal one its component.
+    #[test]
+    fn a_panic_in_instantiate_is_a_logged_null() {
+        let e = instantiate_guard(|| panic!("no {}", "memory")).unwrap_err();
+        assert_eq!(e, "fmi2Instantiate: internal error (panic): no memory");
+        let mut x = 0u8;
+        let p = &mut x as *mut u8 as Fmi2Component;
+        assert_eq!(instantiate_guard(|| p), Ok(p));
     }
 
     /// An instance as fmi2Instantiate makes it (no resources: the embedded head), with no

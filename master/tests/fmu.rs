@@ -4,8 +4,9 @@
 //! on one solver thread per instance, over at most 1 ms.
 //!
 //! The FMU is `target/fmu/HeadModel.fmu` (built by `cargo run -p headmodel-fmu
-//! --release`; tools/test.sh does so before `cargo test`). Without it these tests fail
-//! with a message saying how to build it.
+//! --release`; tools/test.sh does so before `cargo test`), imported by each test (the
+//! `fmi` crate unpacks it into a temporary folder, removed at the end of the test).
+//! Without it these tests fail with a message saying how to build it.
 //!
 //! Why the comparisons are exact (`==` on f64, not a tolerance): the FMU's mass scaling
 //! makes the solver step Δt exactly its target, 1 µs, so every communication step used
@@ -15,7 +16,7 @@
 //! perform the same floating-point operations in the same order, whatever the split of
 //! the time line into communication steps, and agree bit for bit.
 
-use std::sync::{Barrier, OnceLock};
+use std::sync::{Barrier, Once};
 
 use headmodel_master::{default_fmu_path, run, HeadModelFmu, MasterError, Row, Setup, Step};
 
@@ -23,18 +24,20 @@ const H: f64 = 0.012;
 /// Solver step Δt (s): the FMU's default mass-scaling target.
 const DT: f64 = 1e-6;
 
-fn fmu() -> &'static HeadModelFmu {
-    static FMU: OnceLock<HeadModelFmu> = OnceLock::new();
-    FMU.get_or_init(|| {
+/// The FMU, imported (unpacked into a temporary folder, removed when it is dropped) for
+/// one test.
+fn fmu() -> HeadModelFmu {
+    static LOG: Once = Once::new();
+    LOG.call_once(|| {
         if log::set_logger(&LOGGER).is_ok() {
             log::set_max_level(log::LevelFilter::Warn);
         }
-        match HeadModelFmu::load(&default_fmu_path()) {
-            Ok(f) => f,
-            Err(e @ MasterError::Missing { .. }) => panic!("{e}"),
-            Err(e) => panic!("loading the FMU: {e}"),
-        }
-    })
+    });
+    match HeadModelFmu::load(&default_fmu_path()) {
+        Ok(f) => f,
+        Err(e @ MasterError::Missing { .. }) => panic!("{e}"),
+        Err(e) => panic!("loading the FMU: {e}"),
+    }
 }
 
 fn setup(mesh_method: i32) -> Setup {
@@ -89,8 +92,8 @@ impl log::Log for Stderr {
 
 static LOGGER: Stderr = Stderr;
 
-fn outputs() -> Vec<u32> {
-    fmu().vrs(OUTPUTS).unwrap()
+fn outputs(f: &HeadModelFmu) -> Vec<u32> {
+    f.vrs(OUTPUTS).unwrap()
 }
 
 /// A force in −y (N), piecewise constant on blocks of 200 µs: block `b` of time t.
@@ -100,8 +103,8 @@ fn block_force(b: usize) -> f64 {
 
 /// A schedule from 0 to 1 ms: within each 200 µs block the steps of `split` (µs, summing
 /// to 200), the block's force set before each step.
-fn schedule(splits: &[&[u32]]) -> Vec<Step> {
-    let fy = fmu().vr("impact.force.y").unwrap();
+fn schedule(f: &HeadModelFmu, splits: &[&[u32]]) -> Vec<Step> {
+    let fy = f.vr("impact.force.y").unwrap();
     let mut steps = Vec::new();
     for (b, split) in splits.iter().enumerate() {
         assert_eq!(split.iter().sum::<u32>(), 200);
@@ -124,7 +127,8 @@ fn by_microsecond(rows: &[Row]) -> std::collections::BTreeMap<u64, Vec<f64>> {
 
 #[test]
 fn the_fmu_declares_what_the_master_needs() {
-    let md = fmu().model_description();
+    let f = fmu();
+    let md = f.model_description();
     assert_eq!(md.model_name, "HeadModel");
     let cs = md.co_simulation.as_ref().unwrap();
     assert_eq!(cs.model_identifier, "HeadModel");
@@ -138,7 +142,7 @@ fn the_fmu_declares_what_the_master_needs() {
             "{name} is not an output"
         );
     }
-    let e = fmu().vr("no.such.variable").unwrap_err();
+    let e = f.vr("no.such.variable").unwrap_err();
     assert!(e.to_string().contains("no.such.variable"), "{e}");
 }
 
@@ -147,15 +151,19 @@ fn the_fmu_declares_what_the_master_needs() {
 /// communication point all outputs are bit-identical (module doc: the same solver steps).
 #[test]
 fn variable_step_sizes_equal_uniform_steps_bit_for_bit() {
-    let out = outputs();
+    let f = fmu();
+    let out = outputs(&f);
     let uniform50: &[u32] = &[50, 50, 50, 50];
-    let mixed = schedule(&[&[50, 100, 50], &[200], &[100, 100], &[50, 50, 100], &[200]]);
-    let fine = schedule(&[uniform50; 5]);
+    let mixed = schedule(
+        &f,
+        &[&[50, 100, 50], &[200], &[100, 100], &[50, 50, 100], &[200]],
+    );
+    let fine = schedule(&f, &[uniform50; 5]);
     let block: &[u32] = &[200];
-    let coarse = schedule(&[block; 5]);
+    let coarse = schedule(&f, &[block; 5]);
     let mut rows = Vec::new();
     for (k, steps) in [&mixed, &fine, &coarse].into_iter().enumerate() {
-        let mut s = fmu().instantiate(&format!("steps{k}"), &setup(1)).unwrap();
+        let mut s = f.instantiate(&format!("steps{k}"), &setup(1)).unwrap();
         rows.push(by_microsecond(&run(&mut s, steps, &out).unwrap()));
         assert!((s.time() - 1e-3).abs() < 1e-15);
         s.terminate().unwrap();
@@ -190,15 +198,16 @@ fn variable_step_sizes_equal_uniform_steps_bit_for_bit() {
 /// one, continues identically too; a truncated blob is refused.
 #[test]
 fn rollback_and_serialized_states_rerun_bit_for_bit() {
-    let out = outputs();
-    let fy = fmu().vr("impact.force.y").unwrap();
+    let f = fmu();
+    let out = outputs(&f);
+    let fy = f.vr("impact.force.y").unwrap();
     let step = |k: u32| Step {
         h: 1e-4,
         inputs: vec![(fy, -500.0 * f64::from(k + 1))],
     };
     let first: Vec<Step> = (0..3).map(step).collect();
     let second: Vec<Step> = (3..6).map(step).collect();
-    let mut a = fmu().instantiate("rollback", &setup(1)).unwrap();
+    let mut a = f.instantiate("rollback", &setup(1)).unwrap();
     let at_t1 = run(&mut a, &first, &out).unwrap();
     let s1 = a.get_state().unwrap();
     assert!((s1.time() - 3e-4).abs() < 1e-15);
@@ -216,7 +225,7 @@ fn rollback_and_serialized_states_rerun_bit_for_bit() {
     a.set_state(&back).unwrap();
     assert_eq!(run(&mut a, &second, &out).unwrap(), original);
     // And in a fresh instance that never stepped.
-    let mut b = fmu().instantiate("restored", &setup(1)).unwrap();
+    let mut b = f.instantiate("restored", &setup(1)).unwrap();
     let s = b.deserialize_state(&blob).unwrap();
     b.set_state(&s).unwrap();
     assert_eq!(b.time(), s1.time());
@@ -230,11 +239,11 @@ fn rollback_and_serialized_states_rerun_bit_for_bit() {
 
 /// The single-instance run of the thread test: 8 steps of 100 µs with a force pulse
 /// (`which` = 0) or a blast overpressure (`which` = 1).
-fn thread_run(which: usize, barrier: Option<&Barrier>) -> Vec<Row> {
+fn thread_run(f: &HeadModelFmu, which: usize, barrier: Option<&Barrier>) -> Vec<Row> {
     let vr = if which == 0 {
-        fmu().vr("impact.force.y").unwrap()
+        f.vr("impact.force.y").unwrap()
     } else {
-        fmu().vr("blast.overpressure").unwrap()
+        f.vr("blast.overpressure").unwrap()
     };
     let steps: Vec<Step> = (0..8)
         .map(|k| Step {
@@ -249,27 +258,26 @@ fn thread_run(which: usize, barrier: Option<&Barrier>) -> Vec<Row> {
             )],
         })
         .collect();
-    let mut s = fmu()
-        .instantiate(&format!("thread{which}"), &setup(1))
-        .unwrap();
+    let mut s = f.instantiate(&format!("thread{which}"), &setup(1)).unwrap();
     if let Some(b) = barrier {
         b.wait();
     }
-    run(&mut s, &steps, &outputs()).unwrap()
+    run(&mut s, &steps, &outputs(f)).unwrap()
 }
 
 /// Two instances stepping at once in two threads (after a barrier, so the steps overlap),
 /// one with a force and one with a blast input: each equals its single-instance run.
 #[test]
 fn two_instances_in_two_threads_equal_single_runs() {
-    let single = [thread_run(0, None), thread_run(1, None)];
+    let f = fmu();
+    let single = [thread_run(&f, 0, None), thread_run(&f, 1, None)];
     assert_ne!(single[0], single[1]);
     let barrier = Barrier::new(2);
     let parallel: Vec<Vec<Row>> = std::thread::scope(|scope| {
         let handles: Vec<_> = (0..2)
             .map(|w| {
-                let b = &barrier;
-                scope.spawn(move || thread_run(w, Some(b)))
+                let (f, b) = (&f, &barrier);
+                scope.spawn(move || thread_run(f, w, Some(b)))
             })
             .collect();
         handles.into_iter().map(|h| h.join().unwrap()).collect()
@@ -283,13 +291,14 @@ fn two_instances_in_two_threads_equal_single_runs() {
 /// uniform ones as for hexahedra.
 #[test]
 fn tetrahedral_mesh_steps_through_the_fmu() {
-    let out = outputs();
-    let mixed = schedule(&[&[50, 150], &[200]]);
-    let uniform = schedule(&[&[100, 100], &[100, 100]]);
+    let f = fmu();
+    let out = outputs(&f);
+    let mixed = schedule(&f, &[&[50, 150], &[200]]);
+    let uniform = schedule(&f, &[&[100, 100], &[100, 100]]);
     let mut rows = Vec::new();
     for (k, steps) in [&mixed, &uniform].into_iter().enumerate() {
-        let mut s = fmu().instantiate(&format!("tet{k}"), &setup(2)).unwrap();
-        let ints = fmu().vrs(&["mesh.method", "solver.steps"]).unwrap();
+        let mut s = f.instantiate(&format!("tet{k}"), &setup(2)).unwrap();
+        let ints = f.vrs(&["mesh.method", "solver.steps"]).unwrap();
         assert_eq!(s.get_integers(&ints).unwrap(), [2, 0]);
         rows.push(by_microsecond(&run(&mut s, steps, &out).unwrap()));
         assert_eq!(s.get_integers(&ints).unwrap(), [2, 400]);
