@@ -146,16 +146,25 @@ impl Case {
         let mut recorded = recorded.into_iter();
         let (labels, compartments) = load_head(&config.head)?;
         let (mesh, report) = build_mesh(&labels, compartments.as_ref(), &table, &config.mesh)?;
+        let input = from_mesh(&mesh, &library, &table)?;
         let mut mesh_report = vec![format!(
-            "{} {} elements, {} nodes, {} exterior facets, {} membrane shells (not in the solver yet)",
+            "{} {} elements, {} nodes, {} exterior facets, {} membrane shells ({} simulated, {} skipped)",
             mesh.solids.len(),
             mesh.solids.kind(),
             mesh.nodes.len(),
             mesh.exterior.len(),
-            mesh.shells.len()
+            mesh.shells.len(),
+            input.summary.shell_count(),
+            input.summary.skipped_shell_count()
         )];
         mesh_report.extend(report.warnings.iter().map(|w| format!("mesh warning: {w}")));
-        let input = from_mesh(&mesh, &library, &table)?;
+        mesh_report.extend(
+            input
+                .summary
+                .skip_reasons
+                .iter()
+                .map(|(k, r)| format!("membrane {k} not simulated: {r}")),
+        );
         let material_keys = input.material_keys.clone();
         let mut solver = SolverConfig {
             mass_scaling: config.mass_scaling_dt.map(MassScaling::to_target),

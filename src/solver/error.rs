@@ -9,6 +9,10 @@ pub enum ElementKind {
     Hex8,
     /// Four-node tetrahedron.
     Tet4,
+    /// Three-node membrane shell (index among the shells).
+    MembraneTri3,
+    /// Four-node membrane shell (index among the shells).
+    MembraneQuad4,
 }
 
 impl std::fmt::Display for ElementKind {
@@ -16,6 +20,8 @@ impl std::fmt::Display for ElementKind {
         f.write_str(match self {
             ElementKind::Hex8 => "hex8",
             ElementKind::Tet4 => "tet4",
+            ElementKind::MembraneTri3 => "membrane tri3",
+            ElementKind::MembraneQuad4 => "membrane quad4",
         })
     }
 }
@@ -62,6 +68,32 @@ pub enum SolverError {
         quantity: &'static str,
         /// Time (s).
         time: f64,
+    },
+    /// A membrane shell whose oriented area ratio da/dA fell to ≤ 0 at an integration
+    /// point (collapsed or folded) or is not finite.
+    #[error("membrane shell {shell} of {structure} collapsed or folded (area ratio {area_ratio}) at t = {time} s")]
+    InvertedShell {
+        /// Index among the model's shells.
+        shell: usize,
+        /// Its structure key.
+        structure: String,
+        /// Time of the first step at which it was found (s).
+        time: f64,
+        /// The smallest area ratio found.
+        area_ratio: f64,
+    },
+    /// A membrane shell whose material could not be evaluated (thickness solve) or whose
+    /// forces are not finite.
+    #[error("membrane shell {shell} of {structure}: {reason} at t = {time} s")]
+    NonFiniteShell {
+        /// Index among the model's shells.
+        shell: usize,
+        /// Its structure key.
+        structure: String,
+        /// Time (s).
+        time: f64,
+        /// What failed.
+        reason: String,
     },
     /// The impactor's position, velocity or contact force is not finite.
     #[error("impactor: non-finite position, velocity or contact force at t = {time} s")]

@@ -76,6 +76,12 @@
 //! W_int and the balance stays exact; its dissipation Σ Δt q (−V ε̇_v) is reported in
 //! [`Energies::bulk_viscous`]. The reported element stresses exclude q.
 //!
+//! **Membrane shells** ([`Model::with_membranes`], [`super::membrane`]). Triangles and
+//! quads on the solid nodes with plane-stress membrane materials: their lumped masses
+//! ρ t0 ∫N_I dA join the nodal masses, their stable steps the global one (and mass
+//! scaling), their forces the gather (after the solids' blocks), so their work is in
+//! W_int. A collapsed or folded shell is a [`SolverError::InvertedShell`].
+//!
 //! **Parallel, deterministic.** Element loops run with rayon over fixed chunks, each element
 //! writing its own block of nodal forces; nodal forces are then gathered in a fixed order
 //! (node → its element corners in mesh order), and energy sums are serial over nodes. The
@@ -94,6 +100,7 @@ use serde::{Deserialize, Serialize};
 
 use super::contact::{Impactor, ImpactorState};
 use super::error::{invalid, ElementKind, SolverError};
+use super::membrane::{Membranes, ShellFailure, ShellModel, ShellRecord};
 use super::{hex8, tet4};
 use crate::material::tensor::{to_sym6, Sym6};
 use crate::material::{PointState, Solid, SolidMaterial, StepFactors};
@@ -248,6 +255,10 @@ pub struct MassScalingReport {
     pub scaled_hex: usize,
     /// Number of scaled tetrahedra.
     pub scaled_tet: usize,
+    /// Number of scaled membrane shells.
+    pub scaled_shells: usize,
+    /// Added mass per membrane material index (kg; [`Membranes::materials`]).
+    pub added_per_membrane: Vec<f64>,
     /// Largest density ratio ρ'/ρ (1 when nothing was scaled).
     pub max_density_ratio: f64,
     /// Warnings (the added fraction above the threshold); the library does not print.
@@ -255,9 +266,9 @@ pub struct MassScalingReport {
 }
 
 impl MassScalingReport {
-    /// Number of scaled elements (hexahedra and tetrahedra).
+    /// Number of scaled elements (hexahedra, tetrahedra and shells).
     pub fn scaled_elements(&self) -> usize {
-        self.scaled_hex + self.scaled_tet
+        self.scaled_hex + self.scaled_tet + self.scaled_shells
     }
     /// Added mass (kg) per material key, `keys[i]` naming material index i (e.g.
     /// [`super::SolverInput::material_keys`]); entries sharing a key are summed. Errors
@@ -390,6 +401,10 @@ pub struct SolverState {
     pub hex_points: Vec<PointState>,
     /// Material state of each tetrahedron.
     pub tet_points: Vec<PointState>,
+    /// Membrane shells: thickness stretch λ3 = t/t0 at each integration point of the last
+    /// force evaluation (a triangle's one point repeated), see [`super::membrane`].
+    #[serde(default)]
+    pub shell_thickness_stretch: Vec<[f64; 4]>,
     /// Energy account.
     pub energies: Energies,
     /// State of the impactor ([`SolverConfig::impactor`]): position, velocity, contact
@@ -443,6 +458,8 @@ pub struct Scratch {
     contact_candidate: Vec<[f64; 3]>,
     /// Contact force per node (N); empty without an impactor.
     contact: Vec<[f64; 3]>,
+    /// Membrane shells: failure and stress of the last evaluation.
+    shell: Vec<ShellRecord>,
 }
 
 impl Scratch {
@@ -472,6 +489,11 @@ impl Scratch {
     /// Impactor contact force per node (N) of the last step (empty without an impactor).
     pub fn contact_forces(&self) -> &[[f64; 3]] {
         &self.contact
+    }
+    /// Area-weighted mean Cauchy stress σ (Pa, global frame, [`Sym6`] order; in the shell's
+    /// tangent plane) of membrane shell `s` at the last force evaluation.
+    pub fn shell_stress(&self, s: usize) -> Sym6 {
+        self.shell[s].stress
     }
 }
 
@@ -507,6 +529,8 @@ pub struct Model {
     /// Per element added mass (kg), hexahedra then tetrahedra; empty: no scaling.
     added_mass: Vec<f64>,
     scaling_report: Option<MassScalingReport>,
+    /// Membrane shells ([`super::membrane`]).
+    shells: ShellModel,
 }
 
 #[inline]
@@ -571,6 +595,19 @@ impl Model {
     pub fn new(
         mesh: Mesh,
         materials: Vec<Solid>,
+        config: SolverConfig,
+    ) -> Result<Self, SolverError> {
+        Self::with_membranes(mesh, materials, Membranes::default(), config)
+    }
+
+    /// As [`Self::new`], with the membrane shells `membranes` on the mesh's nodes
+    /// ([`super::membrane`]): their lumped masses, stable steps, mass scaling and forces
+    /// join the solids'. Errors also name a bad shell (node out of range, repeated node,
+    /// thickness ≤ 0, degenerate reference shell, material index out of range).
+    pub fn with_membranes(
+        mesh: Mesh,
+        materials: Vec<Solid>,
+        membranes: Membranes,
         config: SolverConfig,
     ) -> Result<Self, SolverError> {
         let nn = mesh.nodes.len();
@@ -727,6 +764,14 @@ impl Model {
                 mass[n as usize] += m;
             }
         }
+        // Membrane shells: reference data and lumped masses.
+        let shells = ShellModel::new(membranes, &mesh.nodes)?;
+        for s in 0..shells.len() {
+            let m = shells.mass(s);
+            for (&n, &w) in shells.nodes(s).iter().zip(shells.fractions(s)) {
+                mass[n as usize] += m * w;
+            }
+        }
         if let Some(n) = mass.iter().position(|&m| !is_positive(m)) {
             return Err(invalid(
                 format!("node {n}"),
@@ -746,6 +791,11 @@ impl Model {
                 count[n as usize + 1] += 1;
             }
         }
+        for s in 0..shells.len() {
+            for &n in shells.nodes(s) {
+                count[n as usize + 1] += 1;
+            }
+        }
         for i in 0..nn {
             count[i + 1] += count[i];
         }
@@ -761,6 +811,14 @@ impl Model {
         for (e, conn) in mesh.tet.iter().enumerate() {
             for (c, &n) in conn.iter().enumerate() {
                 gather_idx[fill[n as usize] as usize] = (8 * nh + 4 * e + c) as u32;
+                fill[n as usize] += 1;
+            }
+        }
+        // Shell s writes its corner c at 8 nh + 4 nt + 4 s + c (after the solids).
+        let shell_base = 8 * nh + 4 * mesh.tet.len();
+        for s in 0..shells.len() {
+            for (c, &n) in shells.nodes(s).iter().enumerate() {
+                gather_idx[fill[n as usize] as usize] = (shell_base + 4 * s + c) as u32;
                 fill[n as usize] += 1;
             }
         }
@@ -870,6 +928,7 @@ impl Model {
             time_scale: Vec::new(),
             added_mass: Vec::new(),
             scaling_report: None,
+            shells,
         };
         let zero = vec![[0.0; 3]; nn];
         if let Some(ms) = model.config.mass_scaling {
@@ -1027,7 +1086,24 @@ impl Model {
     }
     /// Mass (kg) added to each tetrahedron by mass scaling (empty without scaling).
     pub fn tet_added_mass(&self) -> &[f64] {
-        &self.added_mass[self.added_mass.len().min(self.mesh.hex.len())..]
+        let nh = self.mesh.hex.len();
+        let end = (nh + self.mesh.tet.len()).min(self.added_mass.len());
+        &self.added_mass[nh.min(end)..end]
+    }
+    /// Mass (kg) added to each membrane shell by mass scaling (empty without scaling).
+    pub fn shell_added_mass(&self) -> &[f64] {
+        let start = (self.mesh.hex.len() + self.mesh.tet.len()).min(self.added_mass.len());
+        &self.added_mass[start..]
+    }
+    /// The membrane shells of the model (empty without them).
+    pub fn membranes(&self) -> &Membranes {
+        &self.shells.set
+    }
+    /// Reference areas A0 of the membrane shells (m²).
+    pub fn shell_reference_area(&self) -> Vec<f64> {
+        (0..self.shells.len())
+            .map(|s| self.shells.area0(s))
+            .collect()
     }
 
     /// Stored hourglass energy ½ k Σ q² (J) per material index at the last force evaluation
@@ -1052,8 +1128,9 @@ impl Model {
         let nh = self.mesh.hex.len();
         let ne = nh + self.mesh.tet.len();
         let s = self.config.safety;
-        let mut time_scale = vec![1.0; ne];
-        let mut added = vec![0.0; ne];
+        let ns = self.shells.len();
+        let mut time_scale = vec![1.0; ne + ns];
+        let mut added = vec![0.0; ne + ns];
         let mut per_material = vec![0.0; self.materials.len()];
         let (mut original, mut total, mut natural) = (0.0, 0.0, f64::INFINITY);
         let (mut scaled_hex, mut scaled_tet, mut max_ratio) = (0, 0, 1.0f64);
@@ -1099,6 +1176,29 @@ impl Model {
                 }
             }
         }
+        // Membrane shells: the same rule, the added mass lumped as the shell's own.
+        let mut per_membrane = vec![0.0; self.shells.set.materials.len()];
+        let mut scaled_shells = 0;
+        for sh in 0..ns {
+            let dte = self.shells.natural_step(sh, &self.mesh.nodes, u);
+            let m0 = self.shells.mass(sh);
+            original += m0;
+            natural = natural.min(s * dte);
+            if s * dte < ms.target_dt {
+                let q = ms.target_dt / (s * dte);
+                let ratio = q * q;
+                let dm = m0 * (ratio - 1.0);
+                time_scale[ne + sh] = q;
+                added[ne + sh] = dm;
+                per_membrane[self.shells.material(sh)] += dm;
+                total += dm;
+                max_ratio = max_ratio.max(ratio);
+                scaled_shells += 1;
+                for (&n, &w) in self.shells.nodes(sh).iter().zip(self.shells.fractions(sh)) {
+                    self.mass[n as usize] += dm * w;
+                }
+            }
+        }
         let fraction = if original > 0.0 {
             total / original
         } else {
@@ -1114,7 +1214,7 @@ impl Model {
                 100.0 * fraction,
                 original,
                 100.0 * ms.warn_above,
-                scaled_hex + scaled_tet,
+                scaled_hex + scaled_tet + scaled_shells,
                 max_ratio
             ));
         }
@@ -1129,6 +1229,8 @@ impl Model {
             added_per_material: per_material,
             scaled_hex,
             scaled_tet,
+            scaled_shells,
+            added_per_membrane: per_membrane,
             max_density_ratio: max_ratio,
             warnings,
         });
@@ -1169,6 +1271,18 @@ impl Model {
                 best = (dt, ElementKind::Tet4, e);
             }
         }
+        let ne = nh + self.mesh.tet.len();
+        for sh in 0..self.shells.len() {
+            let dt = self.shells.natural_step(sh, &self.mesh.nodes, u) * scale(ne + sh);
+            if dt < best.0 {
+                let kind = if self.shells.nodes(sh).len() == 3 {
+                    ElementKind::MembraneTri3
+                } else {
+                    ElementKind::MembraneQuad4
+                };
+                best = (dt, kind, sh);
+            }
+        }
         best
     }
 
@@ -1185,6 +1299,7 @@ impl Model {
             velocity: vec![[0.0; 3]; nn],
             hex_points: vec![PointState::default(); self.mesh.hex.len()],
             tet_points: vec![PointState::default(); self.mesh.tet.len()],
+            shell_thickness_stretch: vec![[1.0; 4]; self.shells.len()],
             energies: Energies::default(),
             impactor: self.config.impactor.as_ref().map(|i| i.initial_state()),
         }
@@ -1195,7 +1310,7 @@ impl Model {
         let nn = self.mesh.nodes.len();
         let (nh, nt) = (self.mesh.hex.len(), self.mesh.tet.len());
         Scratch {
-            elem_force: vec![[0.0; 3]; 8 * nh + 4 * nt],
+            elem_force: vec![[0.0; 3]; 8 * nh + 4 * nt + 4 * self.shells.len()],
             internal: vec![[0.0; 3]; nn],
             external: vec![[0.0; 3]; nn],
             hex_hourglass: vec![0.0; nh],
@@ -1219,6 +1334,7 @@ impl Model {
             } else {
                 Vec::new()
             },
+            shell: vec![ShellRecord::default(); self.shells.len()],
         }
     }
 
@@ -1230,7 +1346,10 @@ impl Model {
             && state.tet_points.len() == self.mesh.tet.len()
             && scratch.internal.len() == nn
             && scratch.external.len() == nn
-            && scratch.elem_force.len() == 8 * self.mesh.hex.len() + 4 * self.mesh.tet.len()
+            && scratch.elem_force.len()
+                == 8 * self.mesh.hex.len() + 4 * self.mesh.tet.len() + 4 * self.shells.len()
+            && state.shell_thickness_stretch.len() == self.shells.len()
+            && scratch.shell.len() == self.shells.len()
             && scratch.slot_volume.len() == self.slot_v0.len()
             && state.impactor.is_some() == self.config.impactor.is_some()
             && scratch.contact.len()
@@ -1367,6 +1486,38 @@ impl Model {
         (j, finite_block(out), to_sym6(&sigma), bulk)
     }
 
+    /// Membrane shell loop ([`super::membrane`]): shell s writes its corner forces into
+    /// `out[4 s..4 s + 4]` (gathered with the solids' blocks), its thickness stretches and
+    /// its record (first failure, mean stress).
+    fn shell_forces(
+        &self,
+        n_step: u64,
+        u: &[[f64; 3]],
+        out: &mut [[f64; 3]],
+        stretch: &mut [[f64; 4]],
+        records: &mut [ShellRecord],
+    ) {
+        out.par_chunks_mut(4 * CHUNK)
+            .zip(stretch.par_chunks_mut(CHUNK))
+            .zip(records.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(c, ((fc, lc), rc))| {
+                for (k, l) in lc.iter_mut().enumerate() {
+                    let s = c * CHUNK + k;
+                    let ev =
+                        self.shells
+                            .element(s, &self.mesh.nodes, u, l, &mut fc[4 * k..4 * k + 4]);
+                    let rec = &mut rc[k];
+                    rec.stress = ev.stress;
+                    if rec.step == u64::MAX && ev.cause.is_some() {
+                        rec.step = n_step;
+                        rec.area_ratio = ev.area_ratio;
+                        rec.cause = ev.cause;
+                    }
+                }
+            });
+    }
+
     /// Internal nodal forces f^int (N) at the state's displacement (into
     /// [`Scratch::internal`]), advancing the material point states by one step. Marks
     /// inverted and non-finite elements for the next check.
@@ -1386,6 +1537,7 @@ impl Model {
         let u = &state.displacement[..];
         let v = &state.velocity[..];
         let (hex_force, tet_force) = scratch.elem_force.split_at_mut(8 * nh);
+        let (tet_force, shell_force) = tet_force.split_at_mut(4 * self.mesh.tet.len());
         let (hex_fail, tet_fail) = scratch.elem.split_at_mut(nh);
         let mark = |rec: &mut ElemRecord, j: f64, finite: bool, stress: Sym6, bulk: f64| {
             rec.stress = stress;
@@ -1480,6 +1632,13 @@ impl Model {
                     });
             }
         }
+        self.shell_forces(
+            n_step,
+            u,
+            shell_force,
+            &mut state.shell_thickness_stretch,
+            &mut scratch.shell,
+        );
         let ef = &scratch.elem_force[..];
         scratch
             .internal
@@ -1634,6 +1793,39 @@ impl Model {
         for (i, f) in scratch.elem.iter().map(|r| &r.fail).enumerate() {
             if f.step != u64::MAX && first.is_none_or(|(_, g)| f.step < g.step) {
                 first = Some((i, *f));
+            }
+        }
+        // Membrane shells: the earliest failure, after the solids on a tie.
+        let mut first_shell: Option<(usize, &ShellRecord)> = None;
+        for (i, r) in scratch.shell.iter().enumerate() {
+            if r.step != u64::MAX && first_shell.is_none_or(|(_, g)| r.step < g.step) {
+                first_shell = Some((i, r));
+            }
+        }
+        if let Some((sh, r)) = first_shell {
+            if first.is_none_or(|(_, f)| r.step < f.step) {
+                let time = state.t0 + r.step.saturating_sub(state.segment_start) as f64 * self.dt;
+                let structure = self.shells.set.structure_key(sh).to_string();
+                return Err(match r.cause {
+                    Some(ShellFailure::Folded) => SolverError::InvertedShell {
+                        shell: sh,
+                        structure,
+                        time,
+                        area_ratio: r.area_ratio,
+                    },
+                    Some(ShellFailure::Material) => SolverError::NonFiniteShell {
+                        shell: sh,
+                        structure,
+                        time,
+                        reason: "the membrane material's thickness solve failed".into(),
+                    },
+                    _ => SolverError::NonFiniteShell {
+                        shell: sh,
+                        structure,
+                        time,
+                        reason: "non-finite forces".into(),
+                    },
+                });
             }
         }
         if let Some((i, f)) = first {

@@ -14,10 +14,20 @@
 //! those elements get `PointState::with_axis(material_axis[e])` as their initial state
 //! ([`SolverInput::hex_points`] or [`SolverInput::tet_points`], put into the state by
 //! [`SolverInput::into_model`]); an
-//! element of such a material without an axis is an error. Membrane shells are not
-//! converted (the solver has no shell element yet): they are counted per membrane
-//! structure in [`ConversionSummary::skipped_shells`]. A solid element whose structure maps
-//! to a membrane material is an error naming the structure.
+//! element of such a material without an axis is an error. A solid element whose structure
+//! maps to a membrane material is an error naming the structure.
+//!
+//! **Membrane shells** ([`super::membrane`]) are converted by default
+//! ([`ConversionOptions::membranes`]): each shell's structure key gives its membrane
+//! material ([`MaterialLibrary::material_for_structure`]) and reference thickness
+//! ([`MaterialLibrary::membrane_thickness`]; the library's defaults are documented
+//! assumptions, the paper's Table A2 being empty), into [`SolverInput::membranes`]
+//! (same shell order as the mesh, skipped ones left out), counted per structure in
+//! [`ConversionSummary::shells`]. A shell structure without a thickness is an error. A shell
+//! structure whose library material is a *solid* material (the default library maps the
+//! sclera to the linear-elastic `optic` entry) is skipped, as are all shells with
+//! `membranes: false`: those are counted in [`ConversionSummary::skipped_shells`] with the
+//! reason in [`ConversionSummary::skip_reasons`].
 
 use std::collections::BTreeMap;
 
@@ -25,6 +35,7 @@ use nalgebra::Vector3;
 
 use super::error::{invalid, SolverError};
 use super::explicit::{Mesh, Model, Scratch, SolverConfig, SolverState};
+use super::membrane::Membranes;
 use crate::anatomy::StructureTable;
 use crate::material::{Material, MaterialLibrary, PointState, Solid};
 use crate::mesh;
@@ -37,8 +48,13 @@ pub struct ConversionSummary {
     pub materials: Vec<(String, usize, f64)>,
     /// Per structure key: number of solid elements.
     pub structures: BTreeMap<String, usize>,
+    /// Per membrane structure key: number of shells simulated (in
+    /// [`SolverInput::membranes`]).
+    pub shells: BTreeMap<String, usize>,
     /// Per membrane structure key: number of shells skipped (not simulated).
     pub skipped_shells: BTreeMap<String, usize>,
+    /// Per skipped membrane structure key: why it was skipped.
+    pub skip_reasons: BTreeMap<String, String>,
     /// Elements given a local material axis (transversely isotropic materials).
     pub elements_with_axis: usize,
 }
@@ -47,6 +63,25 @@ impl ConversionSummary {
     /// Total number of skipped shells.
     pub fn skipped_shell_count(&self) -> usize {
         self.skipped_shells.values().sum()
+    }
+    /// Total number of simulated shells.
+    pub fn shell_count(&self) -> usize {
+        self.shells.values().sum()
+    }
+}
+
+/// Options of [`from_mesh_with`].
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ConversionOptions {
+    /// Convert the membrane shells (default true); false skips them all (reported in
+    /// [`ConversionSummary::skipped_shells`]).
+    pub membranes: bool,
+}
+
+impl Default for ConversionOptions {
+    /// Membranes on.
+    fn default() -> Self {
+        Self { membranes: true }
     }
 }
 
@@ -67,6 +102,8 @@ pub struct SolverInput {
     /// Initial point state of each tetrahedron, as [`Self::hex_points`] (empty for a hex8
     /// mesh).
     pub tet_points: Vec<PointState>,
+    /// The membrane shells with their materials and thicknesses (empty when skipped).
+    pub membranes: Membranes,
     /// What was converted and what was skipped.
     pub summary: ConversionSummary,
 }
@@ -76,7 +113,7 @@ impl SolverInput {
     /// axes of [`Self::hex_points`] in place.
     pub fn into_model(self, config: SolverConfig) -> Result<(Model, SolverState), SolverError> {
         let (hp, tp) = (self.hex_points, self.tet_points);
-        let model = Model::new(self.mesh, self.materials, config)?;
+        let model = Model::with_membranes(self.mesh, self.materials, self.membranes, config)?;
         let mut state = model.initial_state();
         state.hex_points = hp;
         state.tet_points = tp;
@@ -89,10 +126,22 @@ impl SolverInput {
 /// [`SolverError::InvalidInput`]) name the element and structure: an id not in the table, a
 /// structure with no material in the library, a membrane material on a solid element, a
 /// transversely isotropic element without an axis, or mismatched array lengths.
+/// Membranes are converted ([`from_mesh_with`] with the default options).
 pub fn from_mesh(
     mesh: &mesh::Mesh,
     library: &MaterialLibrary,
     table: &StructureTable,
+) -> Result<SolverInput, SolverError> {
+    from_mesh_with(mesh, library, table, ConversionOptions::default())
+}
+
+/// [`from_mesh`] with `options` (e.g. membranes off). Errors as [`from_mesh`], and for a
+/// shell structure not in the table, without a material or without a thickness.
+pub fn from_mesh_with(
+    mesh: &mesh::Mesh,
+    library: &MaterialLibrary,
+    table: &StructureTable,
+    options: ConversionOptions,
 ) -> Result<SolverInput, SolverError> {
     let ne = mesh.solids.len();
     if mesh.structure.len() != ne {
@@ -184,13 +233,7 @@ pub fn from_mesh(
             points.push(PointState::default());
         }
     }
-    for s in &mesh.shells {
-        let key = table
-            .by_id(s.structure)
-            .map(|t| t.key.clone())
-            .unwrap_or_else(|| format!("id {}", s.structure));
-        *summary.skipped_shells.entry(key).or_insert(0) += 1;
-    }
+    let membranes = convert_shells(mesh, library, table, options, &mut summary)?;
     let (solver_mesh, hex_points, tet_points) = match &mesh.solids {
         mesh::Solids::Hex8(hex) => (
             Mesh {
@@ -221,13 +264,94 @@ pub fn from_mesh(
         material_keys: keys,
         hex_points,
         tet_points,
+        membranes,
         summary,
     })
 }
 
+/// The shells of `mesh` with their membrane materials and thicknesses (module doc).
+fn convert_shells(
+    mesh: &mesh::Mesh,
+    library: &MaterialLibrary,
+    table: &StructureTable,
+    options: ConversionOptions,
+    summary: &mut ConversionSummary,
+) -> Result<Membranes, SolverError> {
+    let mut out = Membranes::default();
+    // Per structure id: None = skip, Some((structure index, material index, thickness)).
+    let mut by_id: [Option<Option<(u32, u32, f64)>>; 256] = [None; 256];
+    for (i, s) in mesh.shells.iter().enumerate() {
+        let sid = s.structure;
+        let st = table.by_id(sid).ok_or_else(|| {
+            invalid(
+                format!("shell {i}"),
+                format!("structure id {sid} is not in the structure table"),
+            )
+        })?;
+        let entry = match by_id[sid as usize] {
+            Some(e) => e,
+            None => {
+                let e = if !options.membranes {
+                    summary
+                        .skip_reasons
+                        .insert(st.key.clone(), "membranes off (ConversionOptions)".into());
+                    None
+                } else {
+                    let (mkey, material) = library
+                        .material_for_structure(&st.key)
+                        .map_err(|err| invalid(format!("structure {}", st.key), err.to_string()))?;
+                    match material {
+                        Material::Membrane(m) => {
+                            let t = library.membrane_thickness(&st.key).ok_or_else(|| {
+                                invalid(
+                                    format!("structure {} (shell {i})", st.key),
+                                    "the material library gives no membrane thickness",
+                                )
+                            })?;
+                            let mi = match out.material_keys.iter().position(|k| k == mkey) {
+                                Some(k) => k as u32,
+                                None => {
+                                    out.material_keys.push(mkey.to_string());
+                                    out.materials.push(m.clone());
+                                    (out.materials.len() - 1) as u32
+                                }
+                            };
+                            out.structure_keys.push(st.key.clone());
+                            Some(((out.structure_keys.len() - 1) as u32, mi, t))
+                        }
+                        Material::Solid(_) => {
+                            summary.skip_reasons.insert(
+                                st.key.clone(),
+                                format!(
+                                    "material {mkey} is a solid material, not a membrane                                      (no plane-stress form in the solver)"
+                                ),
+                            );
+                            None
+                        }
+                    }
+                };
+                by_id[sid as usize] = Some(e);
+                e
+            }
+        };
+        match entry {
+            Some((si, mi, t)) => {
+                out.shells.push(s.nodes);
+                out.structure.push(si);
+                out.material.push(mi);
+                out.thickness.push(t);
+                *summary.shells.entry(st.key.clone()).or_insert(0) += 1;
+            }
+            None => *summary.skipped_shells.entry(st.key.clone()).or_insert(0) += 1,
+        }
+    }
+    Ok(out)
+}
+
 /// Mass (kg) added by mass scaling per structure key: Σ over the solid elements of each
 /// structure of [`Model::hex_added_mass`] (hex8 meshes) or [`Model::tet_added_mass`]
-/// (tet4 meshes), the structure of element e being
+/// (tet4 meshes), plus the membrane shells' [`Model::shell_added_mass`] under their
+/// structure keys ([`Membranes::structure_key`]), the structure of element e being
 /// `table.by_id(mesh.structure[e])` (the model built from `mesh` by [`from_mesh`], so the
 /// numbering is the same). Every structure with elements appears (0 when nothing was added);
 /// the map is empty when the model has no mass scaling. Errors when the element counts
@@ -244,7 +368,13 @@ pub fn added_mass_per_structure(
         mesh::Solids::Hex8(_) => model.hex_added_mass(),
         mesh::Solids::Tet4(_) => model.tet_added_mass(),
     };
-    per_structure(mesh, table, model, values)
+    let mut out = per_structure(mesh, table, model, values)?;
+    // Membrane shells, by their own structure keys.
+    let mem = model.membranes();
+    for (s, &dm) in model.shell_added_mass().iter().enumerate() {
+        *out.entry(mem.structure_key(s).to_string()).or_insert(0.0) += dm;
+    }
+    Ok(out)
 }
 
 /// Stored hourglass energy (J) per structure key at the last force evaluation in

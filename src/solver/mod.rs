@@ -6,6 +6,8 @@
 //!   volumetric locking is in [`explicit`].
 //! - [`explicit`]: [`Mesh`], [`Model`] (set-up, masses, stable step, element loops, the
 //!   leapfrog step), [`SolverState`] (serde) and [`Scratch`].
+//! - [`membrane`]: membrane shells (constant-strain triangle, 2×2-Gauss quad) with the
+//!   Ogden and HGO membrane materials.
 //! - [`from_mesh`]: the mesher's mesh and the material library to the solver's arrays.
 //! - [`loads`]: force patch and planar incident-wave (blast) pressure on the exterior.
 //! - [`contact`]: a rigid impactor with a pad (node-to-surface penalty), impact site.
@@ -43,6 +45,7 @@ pub mod explicit;
 pub mod from_mesh;
 pub mod hex8;
 pub mod loads;
+pub mod membrane;
 pub mod tet4;
 
 pub use contact::{impact_site, ImpactSite, Impactor, ImpactorFace, ImpactorState, PadLaw};
@@ -52,6 +55,8 @@ pub use explicit::{
     SolverState, TetFormulation, VelocityConstraint,
 };
 pub use from_mesh::{
-    added_mass_per_structure, from_mesh, hourglass_per_structure, ConversionSummary, SolverInput,
+    added_mass_per_structure, from_mesh, from_mesh_with, hourglass_per_structure,
+    ConversionOptions, ConversionSummary, SolverInput,
 };
 pub use loads::{ForceHistory, ForcePatch, IncidentWave, LoadError, PressureHistory};
+pub use membrane::Membranes;
