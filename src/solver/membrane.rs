@@ -145,6 +145,8 @@ struct ShellRef {
     area0: f64,
     /// Lumped-mass fractions ∫ N_I dA / A0.
     fraction: [f64; 4],
+    /// A0⁻¹ at the centre (for the current wave speed).
+    a0inv_centre: Matrix2<f64>,
 }
 
 /// Shape-function derivatives ∂N_I/∂ξ_α of the integration points: triangle (one point),
@@ -336,7 +338,17 @@ impl ShellModel {
                 da0: [0.0; 4],
                 area0: 0.0,
                 fraction: [0.0; 4],
+                a0inv_centre: Matrix2::identity(),
             };
+            match frame(&c1, &c2).and_then(|(_, _, _, a0)| a0.try_inverse()) {
+                Some(m) => r.a0inv_centre = m,
+                None => {
+                    return Err(invalid(
+                        who(),
+                        "reference shell is degenerate (zero area at its centre)",
+                    ))
+                }
+            }
             for p in 0..np {
                 let (g1, g2) = tangents(&x, &dn[p], n);
                 let ok = frame(&g1, &g2).filter(|_| g1.cross(&g2).dot(&n_ref) > 0.0);
@@ -405,10 +417,58 @@ impl ShellModel {
         &r.fraction[..r.n]
     }
 
-    /// Unscaled stable step L / c (s) of shell `s` at displacement `u`.
+    /// Unscaled stable step L / c (s) of shell `s` at displacement `u`: L from the current
+    /// geometry, c = [`Self::current_wave_speed`].
     pub fn natural_step(&self, s: usize, nodes: &[[f64; 3]], u: &[[f64; 3]]) -> f64 {
         let x = self.current(s, nodes, u);
-        characteristic_length(&x, self.refs[s].n) / self.wave_speed[self.material(s)]
+        characteristic_length(&x, self.refs[s].n) / self.current_wave_speed(s, &x)
+    }
+
+    /// In-plane dilatational wave speed (m/s) of shell `s` at its current coordinates `x`:
+    /// the larger of the initial speed ([`MembraneMaterial::wave_speed`]) and the speed of
+    /// the current state at the shell's centre, c_a² = J (M_a + max(σ_aa, 0)) / ρ over the
+    /// two principal directions a, with the tangent M_a = ∂σ_aa/∂ε of a uniaxial in-plane
+    /// increment F (I + ε N_a⊗N_a) (ε = 1e-6, the lateral stretch held: the plane-stress
+    /// P-wave modulus, E/(1 − ν²) at rest), the stress term of a pre-stressed medium and
+    /// the current density ρ/J (J = det F λ3). The Ogden membrane of the dura (α = 21.3)
+    /// stiffens quickly (its tangent triples by 5 % stretch), so the step must follow it.
+    pub fn current_wave_speed(&self, s: usize, x: &[[f64; 3]; 4]) -> f64 {
+        let m = self.material(s);
+        let c0 = self.wave_speed[m];
+        let r = &self.refs[s];
+        let material = &self.set.materials[m];
+        let (c1, c2) = if r.n == 3 {
+            tangents(x, &self.tri.1[0], 3)
+        } else {
+            let centre = [[-0.25, -0.25], [0.25, -0.25], [0.25, 0.25], [-0.25, 0.25]];
+            tangents(x, &centre, 4)
+        };
+        let Some((_, _, _, a)) = frame(&c1, &c2) else {
+            return c0;
+        };
+        let f = a * r.a0inv_centre;
+        let Ok(ms) = material.membrane_stress(&f) else {
+            return c0;
+        };
+        let (_, dirs) = crate::material::tensor::sym_eigen2(&(f.transpose() * f));
+        let j = f.determinant() * ms.thickness_stretch;
+        let eps = 1e-6;
+        let mut c2max = c0 * c0;
+        for k in 0..2 {
+            let na: Vector2<f64> = dirs.column(k).into_owned();
+            let fp = f * (Matrix2::identity() + na * na.transpose() * eps);
+            let Ok(mp) = material.membrane_stress(&fp) else {
+                continue;
+            };
+            let cur = (f * na).normalize();
+            let s0 = cur.dot(&(ms.stress * cur));
+            let s1 = cur.dot(&(mp.stress * cur));
+            let c2 = j * ((s1 - s0) / eps + s0.max(0.0)) / self.density[m];
+            if c2.is_finite() {
+                c2max = c2max.max(c2);
+            }
+        }
+        c2max.sqrt()
     }
 
     #[inline]
@@ -676,7 +736,22 @@ mod tests {
         // Stable step L/c with the plane-stress wave speed.
         let zero = vec![[0.0; 3]; 4];
         let dt = m.natural_step(0, &tz, &zero);
-        assert!((dt - characteristic_length(&tz, 4) / dura().wave_speed()).abs() < 1e-18);
+        let want = characteristic_length(&tz, 4) / dura().wave_speed();
+        assert!((dt / want - 1.0).abs() < 1e-5, "{dt} vs {want}");
+        // At rest the current speed is the initial one (to the finite-difference error).
+        // Stretched by λ = 1.05 in both directions: for the incompressible Ogden membrane
+        // σ1 = (2μ/α)(λ1^α − (λ1λ2)^−α), so M1 + σ1 = 2μ(λ^α + λ^−2α) + σ1, against 4μ at
+        // rest: (c/c0)² = (M1 + σ1)/(4μ) ≈ 1.54 for α = 21.28 (K/μ = 50 here: within 3 %).
+        let mut x4 = [[0.0; 3]; 4];
+        x4.copy_from_slice(&tz);
+        let c_rest = m.current_wave_speed(0, &x4);
+        assert!((c_rest / dura().wave_speed() - 1.0).abs() < 1e-5);
+        let x5 = x4.map(|p| p.map(|c| 1.05 * c));
+        let ratio = m.current_wave_speed(0, &x5) / dura().wave_speed();
+        let (lam, al): (f64, f64) = (1.05, 21.28);
+        let s1 = 2.0 / al * (lam.powf(al) - lam.powf(-2.0 * al));
+        let want = ((2.0 * (lam.powf(al) + lam.powf(-2.0 * al)) + s1) / 4.0).sqrt();
+        assert!((ratio / want - 1.0).abs() < 0.03, "{ratio} vs {want}");
     }
 
     #[test]
