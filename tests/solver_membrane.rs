@@ -225,7 +225,10 @@ fn uniaxial_and_equibiaxial_stretch_against_the_material() {
             }
             // The internal forces equal the external ones that hold the stretch
             // (m a = f_ext − f_int = 0): +resultant on x = λW, −resultant on x = 0.
-            assert!((right / resultant - 1.0).abs() < 1e-10, "{right} vs {resultant}");
+            assert!(
+                (right / resultant - 1.0).abs() < 1e-10,
+                "{right} vs {resultant}"
+            );
             assert!((-left / resultant - 1.0).abs() < 1e-10);
         }
     }
@@ -276,9 +279,7 @@ fn rigid_rotation_gives_no_stress() {
             let qa = q * Vector3::from(*a);
             assert!((qa - Vector3::from(*b)).amax() < 1e-10 * f0max);
         }
-        let sym = |v: [f64; 6]| {
-            Matrix3::new(v[0], v[5], v[4], v[5], v[1], v[3], v[4], v[3], v[2])
-        };
+        let sym = |v: [f64; 6]| Matrix3::new(v[0], v[5], v[4], v[5], v[1], v[3], v[4], v[3], v[2]);
         for (s, s0s) in s0.iter().enumerate() {
             let want = q * sym(*s0s) * q.transpose();
             let got = sym(scratch.shell_stress(s));
@@ -301,19 +302,12 @@ fn ogden_energy(l: [f64; 3]) -> f64 {
 
 /// Strain energy Σ t0 A0 W of a triangle mesh at displacement `u` (J), with the in-plane
 /// stretches from the metric G⁻¹g of the edges and λ3 from the state.
-fn triangle_energy(
-    nodes: &[[f64; 3]],
-    shells: &[FaceNodes],
-    state: &SolverState,
-    t0: f64,
-) -> f64 {
+fn triangle_energy(nodes: &[[f64; 3]], shells: &[FaceNodes], state: &SolverState, t0: f64) -> f64 {
     let mut total = 0.0;
     for (s, sh) in shells.iter().enumerate() {
         let c = sh.tri().unwrap().map(|i| i as usize);
         let xr = c.map(|i| Vector3::from(nodes[i]));
-        let xc = c.map(|i| {
-            Vector3::from(nodes[i]) + Vector3::from(state.displacement[i])
-        });
+        let xc = c.map(|i| Vector3::from(nodes[i]) + Vector3::from(state.displacement[i]));
         let (d1, d2) = (xr[1] - xr[0], xr[2] - xr[0]);
         let (e1, e2) = (xc[1] - xc[0], xc[2] - xc[0]);
         let gm = Matrix2::new(d1.dot(&d1), d1.dot(&d2), d1.dot(&d2), d2.dot(&d2));
@@ -356,7 +350,7 @@ fn prestretched_square_membrane_vibrates_at_the_analytic_frequency() {
             .map(|i| i as u32)
             .collect();
         // Safety 0.8 on the step of the unstretched state: the pre-stretched dura's wave
-        // speed is ≈ 1.14 times its initial one (checked below).
+        // speed is ≈ 1.06 times its initial one (checked below).
         let config = SolverConfig {
             safety: 0.8,
             constraints: vec![VelocityConstraint::fixed(frame)],
@@ -367,8 +361,19 @@ fn prestretched_square_membrane_vibrates_at_the_analytic_frequency() {
         state.displacement = affine(&nodes, &e, &Matrix2::new(lam, 0.0, 0.0, lam));
         // The stable step of the pre-stretched state (the dura stiffens with stretch).
         let (stable, _, _) = model.stable_time_step(&state.displacement);
+        // Stretched: L grows by λ, c by sqrt((M1 + σ1)/(4μ)) of the incompressible Ogden
+        // membrane (M1 + σ1 = 2μ(λ^α + λ^−2α) + (2μ/α)(λ^α − λ^−2α)), ≈ 1.057 at λ = 1.03.
         let (rest, _, _) = model.stable_time_step(&vec![[0.0; 3]; nodes.len()]);
-        assert!(model.dt() <= stable && stable < rest / 1.05, "{stable} vs {rest}");
+        let al: f64 = 21.28;
+        let (p, q) = (lam.powf(al), lam.powf(-2.0 * al));
+        let c_ratio = ((2.0 * (p + q) + 2.0 / al * (p - q)) / 4.0).sqrt();
+        assert!(model.dt() <= stable, "{} vs {stable}", model.dt());
+        assert!(
+            (stable / rest / (lam / c_ratio) - 1.0).abs() < 0.02,
+            "{stable} vs {rest}: ratio {} against {}",
+            stable / rest,
+            lam / c_ratio
+        );
         // Initial transverse velocity in the (1,1) mode, amplitude v0/ω ≈ a0/1000.
         let v0 = 1e-3 * a0 * omega;
         let pi = std::f64::consts::PI;
@@ -419,7 +424,9 @@ fn prestretched_square_membrane_vibrates_at_the_analytic_frequency() {
                     .zip(&state.velocity)
                     .zip(model.mass())
                     .map(|((a, c), m)| {
-                        (0..3).map(|d| 0.5 * m * (0.5 * (a[d] + c[d])).powi(2)).sum::<f64>()
+                        (0..3)
+                            .map(|d| 0.5 * m * (0.5 * (a[d] + c[d])).powi(2))
+                            .sum::<f64>()
                     })
                     .sum();
                 max_drift = max_drift.max((k + u - k0).abs() / k0);
@@ -519,7 +526,11 @@ fn determinism_and_snapshot_with_shells() {
     assert!(one.displacement.iter().flatten().any(|&c| c != 0.0));
     assert_eq!(one, two);
     assert_eq!(run(2, Some(30)), one);
-    assert!(one.shell_thickness_stretch.iter().flatten().any(|&l| l != 1.0));
+    assert!(one
+        .shell_thickness_stretch
+        .iter()
+        .flatten()
+        .any(|&l| l != 1.0));
 }
 
 /// A triangle squashed flat is an InvertedShell naming the shell, its structure and the
@@ -527,12 +538,7 @@ fn determinism_and_snapshot_with_shells() {
 #[test]
 fn collapsed_shell_is_a_typed_error() {
     let l = 0.01;
-    let nodes = vec![
-        [0.0, 0.0, 0.0],
-        [l, 0.0, 0.0],
-        [0.0, l, 0.0],
-        [l, l, 0.0],
-    ];
+    let nodes = vec![[0.0, 0.0, 0.0], [l, 0.0, 0.0], [0.0, l, 0.0], [l, l, 0.0]];
     let shells = vec![FaceNodes::Tri([0, 1, 3]), FaceNodes::Tri([0, 3, 2])];
     let config = SolverConfig {
         t0: 0.25,
@@ -550,7 +556,9 @@ fn collapsed_shell_is_a_typed_error() {
     // Node 2 moved onto the diagonal 0–3: shell 1 (falx) has zero area.
     state.displacement[2] = [0.5 * l, -0.5 * l, 0.0];
     let mut scratch = model.scratch();
-    let err = model.run(&mut state, &mut scratch, 1, |_, _| {}).unwrap_err();
+    let err = model
+        .run(&mut state, &mut scratch, 1, |_, _| {})
+        .unwrap_err();
     match &err {
         SolverError::InvertedShell {
             shell,
@@ -580,7 +588,10 @@ fn collapsed_shell_is_a_typed_error() {
     )
     .unwrap_err()
     .to_string();
-    assert!(e.contains("shell 0 (dura_mater) node 2") && e.contains("out of range"), "{e}");
+    assert!(
+        e.contains("shell 0 (dura_mater) node 2") && e.contains("out of range"),
+        "{e}"
+    );
 }
 
 /// Mass: a membrane-only model's total mass is ρ t0 A; mass scaling to a step above the
@@ -644,23 +655,29 @@ fn from_mesh_converts_membranes_with_library_thickness() {
     let o = MeshOptions::with_element_size(1e-3);
     let mesh = build_mesh(&labels, None, &table, &o).unwrap().0;
     let input = from_mesh(&mesh, &lib, &table).unwrap();
-    assert_eq!(input.summary.shells.get("dura_mater"), Some(&16), "{:?}", input.summary);
-    assert!(input.summary.skipped_shells.get("sclera").is_some_and(|&k| k > 0));
+    assert_eq!(
+        input.summary.shells.get("dura_mater"),
+        Some(&16),
+        "{:?}",
+        input.summary
+    );
+    assert!(input
+        .summary
+        .skipped_shells
+        .get("sclera")
+        .is_some_and(|&k| k > 0));
     assert!(input.summary.skip_reasons["sclera"].contains("optic"));
     let simulated = input.summary.shell_count();
-    assert_eq!(simulated + input.summary.skipped_shell_count(), mesh.shells.len());
+    assert_eq!(
+        simulated + input.summary.skipped_shell_count(),
+        mesh.shells.len()
+    );
     assert_eq!(input.membranes.len(), simulated);
     for (s, &t) in input.membranes.thickness.iter().enumerate() {
         let key = input.membranes.structure_key(s).to_string();
         assert_eq!(Some(t), lib.membrane_thickness(&key), "{key}");
     }
-    let off = from_mesh_with(
-        &mesh,
-        &lib,
-        &table,
-        ConversionOptions { membranes: false },
-    )
-    .unwrap();
+    let off = from_mesh_with(&mesh, &lib, &table, ConversionOptions { membranes: false }).unwrap();
     assert!(off.membranes.is_empty());
     assert_eq!(off.summary.skipped_shell_count(), mesh.shells.len());
     {

@@ -40,10 +40,13 @@
 //! (h/√2 for a square of side h; conservative). Mass scaling treats a shell like a solid
 //! element: its density is raised by (Δt*/(s Δt))² where it is below the target.
 //!
-//! **History.** The library's membrane materials (Ogden, HGO) are hyperelastic with no
-//! Prony terms, so the only per-shell state is the thickness stretch λ3 at each
-//! integration point ([`super::SolverState::shell_thickness_stretch`], serde), an output
-//! that a resumed run recomputes bit-identically. Bulk viscosity does not act on shells.
+//! **State.** The library's membrane materials (Ogden, HGO) are hyperelastic with no
+//! Prony terms (no viscous history to keep). The per-shell state is the thickness stretch
+//! λ3 at each integration point ([`super::SolverState::shell_thickness_stretch`], serde):
+//! the current thickness t = λ3 t0, and the start of the next step's plane-stress solve
+//! of the Ogden membrane (Newton from the previous λ3 converges in one or two iterations,
+//! against about eight from the incompressible guess), so a snapshot carries it and a
+//! resumed run is bit-identical. Bulk viscosity does not act on shells.
 //!
 //! **Failure.** A point whose current area element, oriented by the shell's current centre
 //! normal, is ≤ 0 (a collapsed triangle, a folded quad), a material failure (the thickness
@@ -149,9 +152,14 @@ struct ShellRef {
     a0inv_centre: Matrix2<f64>,
 }
 
-/// Shape-function derivatives ∂N_I/∂ξ_α of the integration points: triangle (one point),
-/// quad (2×2 Gauss).
-fn shape_derivatives(n: usize) -> (usize, [[[f64; 2]; 4]; 4], [[f64; 4]; 4], [f64; 4]) {
+/// ∂N_I/∂ξ_α of up to four nodes at up to four integration points.
+type ShapeGrads = [[[f64; 2]; 4]; 4];
+/// A point's frame: e1, e2, the unit normal and A_{aα} = e_a·g_α.
+type Frame = (Vector3<f64>, Vector3<f64>, Vector3<f64>, Matrix2<f64>);
+
+/// Shape-function derivatives ∂N_I/∂ξ_α, values N_I and weights of the integration
+/// points: triangle (one point), quad (2×2 Gauss); with the number of points.
+fn shape_derivatives(n: usize) -> (usize, ShapeGrads, [[f64; 4]; 4], [f64; 4]) {
     let mut dn = [[[0.0; 2]; 4]; 4];
     let mut nv = [[0.0; 4]; 4];
     if n == 3 {
@@ -189,10 +197,7 @@ fn tangents(x: &[[f64; 3]; 4], dn: &[[f64; 2]; 4], n: usize) -> (Vector3<f64>, V
 
 /// Orthonormal frame (e1, e2) and A_{aα} = e_a·g_α; `None` when g1 or g1 × g2 vanish.
 #[inline]
-fn frame(
-    g1: &Vector3<f64>,
-    g2: &Vector3<f64>,
-) -> Option<(Vector3<f64>, Vector3<f64>, Vector3<f64>, Matrix2<f64>)> {
+fn frame(g1: &Vector3<f64>, g2: &Vector3<f64>) -> Option<Frame> {
     let l1 = g1.norm();
     let c = g1.cross(g2);
     let lc = c.norm();
@@ -234,6 +239,71 @@ pub fn characteristic_length(x: &[[f64; 3]], n: usize) -> f64 {
     }
 }
 
+/// The membrane stress of `material` at `f`; for the Ogden membrane the plane-stress
+/// thickness solve starts from the thickness stretch `guess` of the previous step
+/// (Newton on x = ln λ3 for τ3(x) = τ̄3 + J p = 0 with the analytic derivative
+/// Σ_i (2μ_i/α_i) α_i (4λ̄3^α_i + λ̄1^α_i + λ̄2^α_i)/9 + (2/D1)(2J² − J), to
+/// |τ3| ≤ 1e-13 Σμ_i as the material's own solve; usually one or two iterations), falling
+/// back to [`MembraneMaterial::membrane_stress`] (bracketed) when that does not converge in
+/// 8 iterations. The stress is then the material's σ_a = (τ_a − τ_3)/J n_a⊗n_a. The HGO
+/// membrane always uses its own solve.
+fn membrane_stress_from(
+    material: &Membrane,
+    f: &Matrix2<f64>,
+    guess: f64,
+) -> Result<crate::material::MembraneStress, crate::material::MaterialError> {
+    let Membrane::Ogden(m) = material else {
+        return material.membrane_stress(f);
+    };
+    let c = f.transpose() * f;
+    let (w, n) = crate::material::tensor::sym_eigen2(&c);
+    let det = f.determinant();
+    if !(w[0] > 0.0 && det > 0.0 && guess > 0.0 && guess.is_finite()) {
+        return material.membrane_stress(f);
+    }
+    let o = m.ogden();
+    let (mu, alpha, d1) = (o.mu(), o.alpha(), o.d1());
+    let tol = 1e-13 * mu.iter().sum::<f64>();
+    let (ln1, ln2) = (0.5 * w[0].ln(), 0.5 * w[1].ln());
+    let mut x = guess.ln();
+    let mut converged = false;
+    for _ in 0..8 {
+        let ln_j = ln1 + ln2 + x;
+        let lb = [ln1 - ln_j / 3.0, ln2 - ln_j / 3.0, x - ln_j / 3.0];
+        let (mut t3, mut dt3) = (0.0, 0.0);
+        for (&mi, &a) in mu.iter().zip(alpha) {
+            let k = 2.0 * mi / a;
+            let p = [(a * lb[0]).exp(), (a * lb[1]).exp(), (a * lb[2]).exp()];
+            t3 += k * (p[2] - (p[0] + p[1] + p[2]) / 3.0);
+            dt3 += k * a * (4.0 / 9.0 * p[2] + (p[0] + p[1]) / 9.0);
+        }
+        let j = ln_j.exp();
+        let g = t3 + 2.0 / d1 * (j * j - j);
+        if g.abs() <= tol {
+            converged = true;
+            break;
+        }
+        let dg = dt3 + 2.0 / d1 * (2.0 * j * j - j);
+        if !(dg > 0.0 && g.is_finite()) {
+            break;
+        }
+        x -= g / dg;
+    }
+    if !converged {
+        return material.membrane_stress(f);
+    }
+    let (tau, j) = m.principal_kirchhoff([ln1, ln2, x]);
+    let mut s = Matrix2::zeros();
+    for (a, &ta) in tau.iter().take(2).enumerate() {
+        let na: Vector2<f64> = f * n.column(a) / w[a].sqrt();
+        s += ((ta - tau[2]) / j) * na * na.transpose();
+    }
+    Ok(crate::material::MembraneStress {
+        stress: s,
+        thickness_stretch: x.exp(),
+    })
+}
+
 /// Result of one shell evaluation.
 pub(crate) struct ShellEval {
     /// Smallest oriented area ratio over the points.
@@ -251,8 +321,8 @@ pub(crate) struct ShellModel {
     refs: Vec<ShellRef>,
     wave_speed: Vec<f64>,
     density: Vec<f64>,
-    tri: (usize, [[[f64; 2]; 4]; 4]),
-    quad: (usize, [[[f64; 2]; 4]; 4]),
+    tri: (usize, ShapeGrads),
+    quad: (usize, ShapeGrads),
 }
 
 impl ShellModel {
@@ -364,12 +434,12 @@ impl ShellModel {
                 })?;
                 r.da0[p] = w[p] * det;
                 r.area0 += r.da0[p];
-                for i in 0..n {
-                    r.fraction[i] += nv[p][i] * r.da0[p];
+                for (fr, &ni) in r.fraction.iter_mut().zip(&nv[p]).take(n) {
+                    *fr += ni * r.da0[p];
                 }
             }
-            for i in 0..n {
-                r.fraction[i] /= r.area0;
+            for fr in r.fraction.iter_mut().take(n) {
+                *fr /= r.area0;
             }
             refs.push(r);
         }
@@ -521,7 +591,7 @@ impl ShellModel {
             ratio = ratio.min(j);
             frames[p] = fr;
         }
-        if !(ratio > 0.0) {
+        if ratio.is_nan() || ratio <= 0.0 {
             return ShellEval {
                 area_ratio: ratio,
                 cause: Some(ShellFailure::Folded),
@@ -531,7 +601,7 @@ impl ShellModel {
         for p in 0..*np {
             let (e1, e2, _, a) = frames[p].expect("checked above");
             let f = a * r.a0inv[p];
-            let ms = match material.membrane_stress(&f) {
+            let ms = match membrane_stress_from(material, &f, stretch[p]) {
                 Ok(ms) => ms,
                 Err(_) => {
                     out.fill([0.0; 3]);
@@ -620,7 +690,7 @@ mod tests {
         let x = [[0.0, 0.0, 0.0], [l, 0.0, 0.0], [0.0, l, 0.0]];
         let m = one(FaceNodes::Tri([0, 1, 2]), &x, t0);
         let u: Vec<[f64; 3]> = x.iter().map(|p| [(lam - 1.0) * p[0], 0.0, 0.0]).collect();
-        let mut st = [0.0; 4];
+        let mut st = [1.0; 4];
         let mut f = [[0.0; 3]; 4];
         let ev = m.element(0, &x, &u, &mut st, &mut f);
         assert!(ev.cause.is_none());
@@ -677,7 +747,7 @@ mod tests {
                     [y.x - q[0], y.y - q[1], y.z - q[2]]
                 })
                 .collect();
-            let mut st = [0.0; 4];
+            let mut st = [1.0; 4];
             let mut f = [[0.0; 3]; 4];
             let ev = m.element(0, &x, &u, &mut st, &mut f);
             assert!(ev.cause.is_none());
@@ -693,8 +763,8 @@ mod tests {
                 let n = rot * nrm;
                 let proj = Matrix3::identity() - n * n.transpose();
                 let want = to_sym6(&(proj * s));
-                for k in 0..6 {
-                    assert!((ev.stress[k] - want[k]).abs() < 1e-9 * s, "{k}");
+                for (k, (g, w)) in ev.stress.iter().zip(&want).enumerate() {
+                    assert!((g - w).abs() < 1e-9 * s, "{k}");
                 }
                 for k in 0..3 {
                     let sum: f64 = f.iter().map(|v| v[k]).sum();
@@ -761,7 +831,7 @@ mod tests {
         let m = one(FaceNodes::Tri([0, 1, 2]), &x, 1e-3);
         // Node 2 moved onto the edge 0–1: zero area.
         let u = vec![[0.0; 3], [0.0; 3], [0.5 * l, -l, 0.0]];
-        let mut st = [0.0; 4];
+        let mut st = [1.0; 4];
         let mut f = [[0.0; 3]; 4];
         let ev = m.element(0, &x, &u, &mut st, &mut f);
         assert_eq!(ev.cause, Some(ShellFailure::Folded));
