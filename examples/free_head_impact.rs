@@ -129,8 +129,10 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
     );
     let input = from_mesh(&mesh, &lib, &table)?;
     println!(
-        "  {} shells skipped (no shell element yet)",
-        input.summary.skipped_shell_count()
+        "  {} membrane shells simulated, {} skipped {:?}",
+        input.summary.shell_count(),
+        input.summary.skipped_shell_count(),
+        input.summary.skip_reasons
     );
     let hex_structure = mesh.structure.clone();
     let mut config = SolverConfig::default();

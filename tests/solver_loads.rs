@@ -136,10 +136,18 @@ fn from_mesh_maps_structures_to_one_solid_per_material_key() {
             .contains(&input.material_keys[input.mesh.hex_material[e] as usize].as_str());
         assert_eq!(is_ti, m.material_axis[e].is_some(), "element {e}");
     }
-    // Shells (the dura on the skull–CSF interface) are skipped and counted.
+    // Shells (the dura on the skull–CSF interface) are converted as membranes and
+    // counted; their mass ρ t0 A joins the solids' below.
     assert!(!m.shells.is_empty());
-    assert_eq!(input.summary.skipped_shell_count(), m.shells.len());
-    assert_eq!(input.summary.skipped_shells["dura_mater"], 36);
+    assert_eq!(input.summary.shell_count(), m.shells.len());
+    assert_eq!(input.summary.shells["dura_mater"], 36);
+    assert_eq!(input.summary.skipped_shell_count(), 0);
+    let t0 = lib.membrane_thickness("dura_mater").unwrap();
+    let shell_mass: f64 = m
+        .shells
+        .iter()
+        .map(|s| s.nodes.normal_area(&m.nodes).1 * t0 * lib.get("membrane").unwrap().density())
+        .sum();
     // The model: total lumped mass Σ ρ V, initial state with the axes.
     let dens: Vec<f64> = input.materials.iter().map(|s| s.density()).collect();
     let expect_mass: f64 = input
@@ -148,7 +156,8 @@ fn from_mesh_maps_structures_to_one_solid_per_material_key() {
         .iter()
         .zip(&dens)
         .map(|(e, r)| r * e.2)
-        .sum();
+        .sum::<f64>()
+        + shell_mass;
     let points = input.hex_points.clone();
     let (model, state) = input.into_model(SolverConfig::default()).unwrap();
     let mass: f64 = model.mass().iter().sum();

@@ -524,9 +524,9 @@ pub struct Model {
     slot_v0: Vec<f64>,
     bc_mask: Vec<u8>,
     bc_velocity: Vec<[f64; 3]>,
-    /// Per element sqrt(ρ'/ρ) (hexahedra then tetrahedra); empty: no scaling.
+    /// Per element sqrt(ρ'/ρ) (hexahedra, tetrahedra, then shells); empty: no scaling.
     time_scale: Vec<f64>,
-    /// Per element added mass (kg), hexahedra then tetrahedra; empty: no scaling.
+    /// Per element added mass (kg), hexahedra, tetrahedra, then shells; empty: no scaling.
     added_mass: Vec<f64>,
     scaling_report: Option<MassScalingReport>,
     /// Membrane shells ([`super::membrane`]).
@@ -1785,8 +1785,8 @@ impl Model {
     }
 
     /// Health check: the first (earliest step, then lowest index, hexahedra before
-    /// tetrahedra) inverted or non-finite element since the start, else the first node with
-    /// a non-finite displacement or velocity.
+    /// tetrahedra before membrane shells) inverted or non-finite element or shell since the
+    /// start, else the first node with a non-finite displacement or velocity.
     pub fn check(&self, state: &SolverState, scratch: &Scratch) -> Result<(), SolverError> {
         let nh = self.mesh.hex.len();
         let mut first: Option<(usize, Fail)> = None;

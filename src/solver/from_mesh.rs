@@ -323,7 +323,7 @@ fn convert_shells(
                             summary.skip_reasons.insert(
                                 st.key.clone(),
                                 format!(
-                                    "material {mkey} is a solid material, not a membrane                                      (no plane-stress form in the solver)"
+                                    "material {mkey} is a solid material, not a membrane (the solver has no plane-stress form of solid materials)"
                                 ),
                             );
                             None
