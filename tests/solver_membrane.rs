@@ -694,3 +694,125 @@ fn from_mesh_converts_membranes_with_library_thickness() {
         assert!((dm / area - 1.0).abs() < 1e-9, "{dm} vs {area}");
     }
 }
+
+/// An icosphere of radius `r` (m), `levels` midpoint subdivisions of the icosahedron,
+/// triangles counter-clockwise seen from outside.
+fn icosphere(r: f64, levels: usize) -> (Vec<[f64; 3]>, Vec<[u32; 3]>) {
+    let t = (1.0 + 5f64.sqrt()) / 2.0;
+    let mut v: Vec<Vector3<f64>> = [
+        [-1.0, t, 0.0],
+        [1.0, t, 0.0],
+        [-1.0, -t, 0.0],
+        [1.0, -t, 0.0],
+        [0.0, -1.0, t],
+        [0.0, 1.0, t],
+        [0.0, -1.0, -t],
+        [0.0, 1.0, -t],
+        [t, 0.0, -1.0],
+        [t, 0.0, 1.0],
+        [-t, 0.0, -1.0],
+        [-t, 0.0, 1.0],
+    ]
+    .iter()
+    .map(|p| Vector3::from(*p).normalize())
+    .collect();
+    let mut f: Vec<[u32; 3]> = vec![
+        [0, 11, 5],
+        [0, 5, 1],
+        [0, 1, 7],
+        [0, 7, 10],
+        [0, 10, 11],
+        [1, 5, 9],
+        [5, 11, 4],
+        [11, 10, 2],
+        [10, 7, 6],
+        [7, 1, 8],
+        [3, 9, 4],
+        [3, 4, 2],
+        [3, 2, 6],
+        [3, 6, 8],
+        [3, 8, 9],
+        [4, 9, 5],
+        [2, 4, 11],
+        [6, 2, 10],
+        [8, 6, 7],
+        [9, 8, 1],
+    ];
+    for _ in 0..levels {
+        let mut cache = std::collections::HashMap::new();
+        let mut mid = |a: u32, b: u32, v: &mut Vec<Vector3<f64>>| -> u32 {
+            let key = (a.min(b), a.max(b));
+            *cache.entry(key).or_insert_with(|| {
+                v.push(((v[a as usize] + v[b as usize]) * 0.5).normalize());
+                (v.len() - 1) as u32
+            })
+        };
+        let mut g = Vec::with_capacity(4 * f.len());
+        for [a, b, c] in f {
+            let (ab, bc, ca) = (mid(a, b, &mut v), mid(b, c, &mut v), mid(c, a, &mut v));
+            g.extend([[a, ab, ca], [b, bc, ab], [c, ca, bc], [ab, bc, ca]]);
+        }
+        f = g;
+    }
+    (v.iter().map(|p| [r * p.x, r * p.y, r * p.z]).collect(), f)
+}
+
+/// Laplace's law for a spherical balloon: a triangulated sphere of radius R inflated
+/// uniformly to r = λR (every flat triangle then has the equibiaxial stretch λ exactly)
+/// holds the pressure p = 2 σ t / r, σ and t = λ3 t0 from OgdenMembrane at F = λ I: the
+/// internal nodal forces balance the nodal pressure loads p Σ A n / 3 of the facets, in
+/// total (the ratio of Σ f·x̂ to Σ (A n/3)·x̂) within 0.5 % on a 1 280-triangle icosphere,
+/// and closer than on the 320-triangle one (facet-angle error of order (h/r)²). (Node by
+/// node the two lumpings differ by up to ≈ 15 % at the icosphere's irregular valence-5
+/// nodes, so only the total is checked.)
+#[test]
+fn inflated_sphere_obeys_laplace_law() {
+    let mat = dura();
+    let (r0, t0, lam) = (0.05, 1e-3, 1.04);
+    let ms = mat
+        .membrane_stress(&Matrix2::new(lam, 0.0, 0.0, lam))
+        .unwrap();
+    let (sigma, r) = (ms.stress[(0, 0)], lam * r0);
+    let p = 2.0 * sigma * t0 * ms.thickness_stretch / r;
+    let mut errors = Vec::new();
+    for level in [2, 3] {
+        let (nodes, tris) = icosphere(r0, level);
+        let shells: Vec<FaceNodes> = tris.iter().map(|t| FaceNodes::Tri(*t)).collect();
+        let model = membrane_model(nodes.clone(), shells, SolverConfig::default());
+        let mut state = model.initial_state();
+        state.displacement = nodes.iter().map(|x| x.map(|c| (lam - 1.0) * c)).collect();
+        let mut scratch = model.scratch();
+        model.internal_forces(&mut state, &mut scratch).unwrap();
+        // Nodal pressure loads per unit pressure: Σ over the node's facets of A n / 3.
+        let mut area = vec![Vector3::zeros(); nodes.len()];
+        for t in &tris {
+            let x: Vec<Vector3<f64>> = t
+                .iter()
+                .map(|&i| Vector3::from(nodes[i as usize]) * lam)
+                .collect();
+            let an = (x[1] - x[0]).cross(&(x[2] - x[0])) * 0.5;
+            for &i in t {
+                area[i as usize] += an / 3.0;
+            }
+        }
+        let (mut fr, mut ar) = (0.0, 0.0);
+        for (i, (f, a)) in scratch.internal().iter().zip(&area).enumerate() {
+            let xhat = Vector3::from(nodes[i]).normalize();
+            let fi = Vector3::from(*f).dot(&xhat);
+            assert!(
+                fi > 0.0,
+                "node {i}: the membrane holds the pressure outward"
+            );
+            fr += fi;
+            ar += a.dot(&xhat);
+        }
+        let p_num = fr / ar;
+        eprintln!(
+            "Laplace, {} triangles: p = {p_num} Pa vs 2σt/r = {p} Pa",
+            tris.len()
+        );
+        errors.push((p_num / p - 1.0).abs());
+    }
+    assert!(errors[1] < 5e-3, "{errors:?}");
+    assert!(errors[1] < errors[0], "{errors:?}");
+}
