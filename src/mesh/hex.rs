@@ -33,11 +33,10 @@
 //! the central gradient vanishes (a one-element-thick skull). The sign is chosen to point
 //! away from the part's centroid. Vertebrae: `+z` (superior, along the spine).
 
-use std::collections::BTreeMap;
-
 use nalgebra::{Matrix3, SymmetricEigen, Vector3};
 
-use super::model::{FaceNodes, Facet, InterfaceSurface, Mesh, NamedSet, Shell, Solids};
+use super::faces::{classify_faces, Faces, Side};
+use super::model::{FaceNodes, Mesh, NamedSet, Shell, Solids};
 use super::model::{HEX8_CORNERS, HEX8_FACES};
 use super::quality::{MembraneSummary, MeshReport, QualitySummary, StructureFidelity};
 use super::{MeshError, MeshOptions};
@@ -126,15 +125,6 @@ pub(crate) enum RuleKind {
         in_a: [bool; 256],
         in_b: [bool; 256],
     },
-}
-
-/// One side of a voxel face.
-#[derive(Clone, Copy)]
-pub(crate) struct Side {
-    pub(crate) e: u32,
-    pub(crate) label: u8,
-    pub(crate) comp: u8,
-    pub(crate) face: u8,
 }
 
 impl Rule {
@@ -742,8 +732,8 @@ fn build_hex(grid: &LabelVolume, comp: Option<&LabelVolume>) -> Mesh {
     }
 }
 
-type Faces = (Vec<Facet>, Vec<InterfaceSurface>, Vec<Vec<Shell>>);
-
+/// Step 5: every voxel face once (the `+` side of two foreground voxels, every face to
+/// background or off the grid), classified by [`classify_faces`].
 fn faces(grid: &LabelVolume, comp: Option<&LabelVolume>, mesh: &Mesh, rules: &[Rule]) -> Faces {
     let dims = grid.dims();
     let data = grid.data();
@@ -760,38 +750,19 @@ fn faces(grid: &LabelVolume, comp: Option<&LabelVolume>, mesh: &Mesh, rules: &[R
             ne += 1;
         }
     }
-    let facet = |e: u32, f: u8| {
-        let nodes = FaceNodes::Quad(HEX8_FACES[f as usize].map(|m| conn[e as usize][m]));
-        let (normal, area) = nodes.normal_area(&mesh.nodes);
-        Facet {
-            element: e,
-            face: f,
-            nodes,
-            normal,
-            area,
-        }
-    };
-    let shell = |a: Side, b: Option<Side>, id: u8| Shell {
-        nodes: FaceNodes::Quad(HEX8_FACES[a.face as usize].map(|m| conn[a.e as usize][m])),
-        structure: id,
-        element_a: a.e,
-        element_b: b.map(|x| x.e),
-    };
     let stride = [1, dims[0], dims[0] * dims[1]];
-    let mut exterior = Vec::new();
-    let mut inter: BTreeMap<(u8, u8), Vec<Facet>> = BTreeMap::new();
-    let mut shells: Vec<Vec<Shell>> = rules.iter().map(|_| Vec::new()).collect();
-    for (v, &l) in data.iter().enumerate() {
-        if l == 0 {
-            continue;
-        }
-        let p = grid.coords(v);
-        let e = elem_of[v];
-        let c = comp.map_or(0, |c| c.data()[v]);
-        for axis in 0..3 {
-            for side in 0..2usize {
+    let elem_of = &elem_of;
+    let stream = data
+        .iter()
+        .enumerate()
+        .filter(|(_, &l)| l != 0)
+        .flat_map(move |(v, &l)| {
+            let p = grid.coords(v);
+            let c = comp.map_or(0, |c| c.data()[v]);
+            (0..6).filter_map(move |n| {
+                let (axis, side) = (n / 2, n % 2);
                 let me = Side {
-                    e,
+                    e: elem_of[v],
                     label: l,
                     comp: c,
                     face: dir_face[axis][side],
@@ -807,39 +778,13 @@ fn faces(grid: &LabelVolume, comp: Option<&LabelVolume>, mesh: &Mesh, rules: &[R
                     comp: comp.map_or(0, |c| c.data()[q]),
                     face: dir_face[axis][1 - side],
                 });
-                match other {
-                    None => {
-                        exterior.push(facet(e, me.face));
-                    }
-                    Some(_) if side == 0 => continue, // visited from the other element
-                    Some(o) => {
-                        if o.label != l {
-                            let (lo, hi) = if l < o.label { (me, o) } else { (o, me) };
-                            inter
-                                .entry((lo.label, hi.label))
-                                .or_default()
-                                .push(facet(lo.e, lo.face));
-                        }
-                    }
-                }
-                for (r, rule) in rules.iter().enumerate() {
-                    match rule.a_side(me, other) {
-                        Some(true) => shells[r].push(shell(me, other, rule.id)),
-                        Some(false) => {
-                            let o = other.expect("the other side exists");
-                            shells[r].push(shell(o, Some(me), rule.id));
-                        }
-                        None => {}
-                    }
-                }
-            }
-        }
-    }
-    let interfaces = inter
-        .into_iter()
-        .map(|((a, b), facets)| InterfaceSurface { a, b, facets })
-        .collect();
-    (exterior, interfaces, shells)
+                // A face between two elements is visited from its − side's element.
+                (other.is_none() || side == 1).then_some((me, other))
+            })
+        });
+    let face_nodes =
+        |e: u32, f: u8| FaceNodes::Quad(HEX8_FACES[f as usize].map(|m| conn[e as usize][m]));
+    classify_faces(stream, face_nodes, &mesh.nodes, rules)
 }
 
 fn build_sets(mesh: &mut Mesh, table: &StructureTable, rules: &[Rule]) {

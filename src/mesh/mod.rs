@@ -28,6 +28,7 @@
 
 pub mod abaqus;
 pub mod cli;
+mod faces;
 pub mod gmsh;
 mod hex;
 pub mod lsdyna;

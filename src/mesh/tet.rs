@@ -46,10 +46,9 @@
 //! Single-threaded; linear in the number of lattice cells. Element and node numbering
 //! follow the lattice order, so the result does not depend on the thread count.
 
-use std::collections::BTreeMap;
-
-use super::hex::{estimate_memory, finish, prepare, MemoryEstimate, Rule, Side};
-use super::model::{FaceNodes, Facet, InterfaceSurface, Mesh, Shell, Solids, TET4_FACES};
+use super::faces::{classify_faces, Faces, Side};
+use super::hex::{estimate_memory, finish, prepare, MemoryEstimate, Rule};
+use super::model::{FaceNodes, Mesh, Solids, TET4_FACES};
 use super::quality::{tet4_dihedral_cosines, tet4_in_out_ratio, MeshReport};
 use super::{MeshError, MeshOptions};
 use crate::anatomy::StructureTable;
@@ -568,8 +567,9 @@ pub(crate) fn mesh_tet(
 /// Local face of a tet4 opposite each node (inverse of the `TET4_FACES` table).
 const FACE_OPPOSITE: [u8; 4] = [2, 3, 1, 0];
 
-type Faces = (Vec<Facet>, Vec<InterfaceSurface>, Vec<Vec<Shell>>);
-
+/// Step 8: every tetrahedron face whose three nodes are mixed once (from the lower
+/// element of the two through it, or its only element), classified by
+/// [`classify_faces`].
 fn tet_faces(
     conn: &[[u32; 4]],
     nodes: &[[f64; 3]],
@@ -579,37 +579,17 @@ fn tet_faces(
     mixed: &[bool],
     rules: &[Rule],
 ) -> Faces {
-    let facet = |e: u32, f: u8| {
-        let nodes_f = FaceNodes::Tri(TET4_FACES[f as usize].map(|m| conn[e as usize][m]));
-        let (normal, area) = nodes_f.normal_area(nodes);
-        Facet {
-            element: e,
-            face: f,
-            nodes: nodes_f,
-            normal,
-            area,
-        }
-    };
     let side = |e: u32, f: u8| Side {
         e,
         label: structure[e as usize],
         comp: comp.map_or(0, |c| c[e as usize]),
         face: f,
     };
-    let shell = |a: Side, b: Option<Side>, id: u8| Shell {
-        nodes: FaceNodes::Tri(TET4_FACES[a.face as usize].map(|m| conn[a.e as usize][m])),
-        structure: id,
-        element_a: a.e,
-        element_b: b.map(|x| x.e),
-    };
-    let mut exterior = Vec::new();
-    let mut inter: BTreeMap<(u8, u8), Vec<Facet>> = BTreeMap::new();
-    let mut shells: Vec<Vec<Shell>> = rules.iter().map(|_| Vec::new()).collect();
-    for (t, c) in conn.iter().enumerate() {
-        for (k, f) in TET4_FACES.iter().enumerate() {
+    let stream = conn.iter().enumerate().flat_map(move |(t, c)| {
+        TET4_FACES.iter().enumerate().filter_map(move |(k, f)| {
             let fv = f.map(|m| c[m]);
             if !fv.iter().all(|&v| mixed[v as usize]) {
-                continue;
+                return None;
             }
             // The other tetrahedron through this face, if any.
             let mut other = None;
@@ -626,41 +606,16 @@ fn tet_faces(
                     break;
                 }
             }
-            let me = side(t as u32, k as u8);
-            let o = match other {
-                Some((s, _)) if (s as usize) < t => continue, // visited from s
-                Some((s, fs)) => Some(side(s, fs)),
-                None => None,
-            };
-            match o {
-                None => exterior.push(facet(me.e, me.face)),
-                Some(o) if o.label != me.label => {
-                    let lo = if me.label < o.label { me } else { o };
-                    let hi_label = me.label.max(o.label);
-                    inter
-                        .entry((lo.label, hi_label))
-                        .or_default()
-                        .push(facet(lo.e, lo.face));
-                }
-                Some(_) => {}
+            match other {
+                Some((s, _)) if (s as usize) < t => None, // visited from s
+                Some((s, fs)) => Some((side(t as u32, k as u8), Some(side(s, fs)))),
+                None => Some((side(t as u32, k as u8), None)),
             }
-            for (r, rule) in rules.iter().enumerate() {
-                match rule.a_side(me, o) {
-                    Some(true) => shells[r].push(shell(me, o, rule.id)),
-                    Some(false) => {
-                        let o = o.expect("the other side exists");
-                        shells[r].push(shell(o, Some(me), rule.id));
-                    }
-                    None => {}
-                }
-            }
-        }
-    }
-    let interfaces = inter
-        .into_iter()
-        .map(|((a, b), facets)| InterfaceSurface { a, b, facets })
-        .collect();
-    (exterior, interfaces, shells)
+        })
+    });
+    let face_nodes =
+        |e: u32, f: u8| FaceNodes::Tri(TET4_FACES[f as usize].map(|m| conn[e as usize][m]));
+    classify_faces(stream, face_nodes, nodes, rules)
 }
 
 #[cfg(test)]
