@@ -286,6 +286,14 @@ fn run(cli: Cli) -> Result<(), Box<dyn std::error::Error>> {
                 ))?;
             }
             emit(&format!("wrote {}\n", run.out.display()))?;
+            if let Some((png, pic)) = &run.picture {
+                emit(&format!(
+                    "wrote {} ({} x {} px)\n",
+                    png.display(),
+                    pic.width,
+                    pic.height
+                ))?;
+            }
         }
         Command::Simulate { case } => {
             if let Some(s) = headmodel::scenario::cli::run_cli(&case)? {

@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use super::{
-    build_mesh, write_inp, write_k, write_msh, write_vtu, Merge, Mesh, MeshError, MeshMethod,
-    MeshOptions, MeshReport,
+    build_mesh, write_inp, write_k, write_mesh_png, write_msh, write_vtu, CutPlane, Merge, Mesh,
+    MeshError, MeshMethod, MeshOptions, MeshPicture, MeshReport,
 };
 use crate::anatomy::{default_head, StructureTable};
 use crate::image::read_labels;
@@ -53,6 +53,14 @@ pub struct MeshArgs {
     /// Print the full report (quality, per-structure volumes, membranes, warnings).
     #[arg(long)]
     pub report: bool,
+    /// Also write a PNG of the mid-sagittal cut through the mesh (plane through the
+    /// centre of the mesh's bounding box), coloured by structure, element edges drawn,
+    /// with a legend.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// With --png: add the axial cut through the bounding-box centre beside the sagittal.
+    #[arg(long, requires = "png")]
+    pub png_axial: bool,
 }
 
 /// Parse a length with unit (`mm`, `cm`, `m`; bare = metres) into metres.
@@ -110,6 +118,8 @@ pub struct MeshRun {
     pub report: MeshReport,
     /// The file written.
     pub out: PathBuf,
+    /// The PNG written by `--png`, with what it drew.
+    pub picture: Option<(PathBuf, MeshPicture)>,
 }
 
 /// The export formats, by file extension.
@@ -218,9 +228,28 @@ pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
         })?;
     }
     write_mesh(&args.out, &mesh, &library)?;
+    let picture = match &args.png {
+        None => None,
+        Some(p) => {
+            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|source| MeshError::Io {
+                    path: dir.display().to_string(),
+                    source,
+                })?;
+            }
+            let kinds: &[usize] = if args.png_axial { &[0, 2] } else { &[0] };
+            let planes: Vec<CutPlane> = kinds
+                .iter()
+                .filter_map(|&k| CutPlane::through_centre(&mesh, k))
+                .collect();
+            let pic = write_mesh_png(p, &mesh, Some(&table), &planes, None, true)?;
+            Some((p.clone(), pic))
+        }
+    };
     Ok(MeshRun {
         report,
         out: args.out.clone(),
+        picture,
     })
 }
 

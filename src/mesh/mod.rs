@@ -34,6 +34,7 @@ mod hex;
 pub mod lsdyna;
 pub mod model;
 pub mod options;
+pub mod picture;
 pub mod quality;
 mod tet;
 pub mod vtu;
@@ -49,6 +50,9 @@ pub use model::{
 };
 pub use options::{
     Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, TetOptions, DEFAULT_MAX_MEMORY_BYTES,
+};
+pub use picture::{
+    rasterise_cut, structure_colour, write_mesh_png, CutPlane, CutRaster, MeshPicture, Panel,
 };
 pub use quality::{
     hex8_edge_aspect_ratio, hex8_scaled_jacobian, scaled_jacobians, tet4_dihedral_cosines,
