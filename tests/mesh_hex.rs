@@ -680,3 +680,137 @@ fn default_head_at_4_mm() {
     }
     assert!(m.compartment.is_some());
 }
+
+/// RMS of `|x − c| − r` (m) over the nodes of the interface `a | b`.
+fn sphere_rms(m: &Mesh, a: u8, b: u8, c: [f64; 3], r: f64) -> f64 {
+    let mut ns: Vec<u32> = m
+        .interface(a, b)
+        .unwrap()
+        .facets
+        .iter()
+        .flat_map(|f| f.nodes.as_slice().to_vec())
+        .collect();
+    ns.sort_unstable();
+    ns.dedup();
+    let s: f64 = ns
+        .iter()
+        .map(|&n| {
+            let p = m.nodes[n as usize];
+            let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+            (dot(d, d).sqrt() - r).powi(2)
+        })
+        .sum();
+    (s / ns.len() as f64).sqrt()
+}
+
+#[test]
+fn interface_smoothing_brings_a_voxel_sphere_closer_to_the_sphere() {
+    // A csf ball of radius 7 mm in soft tissue, 1 mm voxels, meshed as it is.
+    let (n, r) = (24, 7.0);
+    let v = sphere_in_box(n, r);
+    let c = [(n as f64 - 1.0) / 2.0 * MM; 3];
+    let mut o = opts(MM);
+    let (m0, rep0) = mesh(&v, &o);
+    assert!(rep0.hex_smoothing.is_none());
+    o.hex_smoothing.enabled = true;
+    let (m1, rep1) = mesh(&v, &o);
+    // Labels, connectivity and facet lists unchanged; only nodes moved.
+    assert_eq!(m0.solids, m1.solids);
+    assert_eq!(m0.structure, m1.structure);
+    assert_eq!(m0.nodes.len(), m1.nodes.len());
+    assert_eq!(m0.exterior.len(), m1.exterior.len());
+    assert_eq!(rep0.interface_facets, rep1.interface_facets);
+    // No hexahedron below the bound (0.3 by default).
+    let sm = rep1.hex_smoothing.as_ref().unwrap();
+    assert_eq!(sm.min_scaled_jacobian_bound, 0.3);
+    assert_eq!(sm.min_scaled_jacobian_before, 1.0);
+    assert!((0..m1.solids.len()).all(|e| hex8_scaled_jacobian(&m1.hex_corners(e)) >= 0.3));
+    assert!(rep1.quality.min_scaled_jacobian >= 0.3);
+    assert_eq!(
+        sm.min_scaled_jacobian_after,
+        rep1.quality.min_scaled_jacobian
+    );
+    assert!(sm.interface_moved > 0 && sm.interface_moved <= sm.interface_nodes);
+    // The radius error of the interface nodes shrinks.
+    let (csf, soft) = (id("csf"), id("soft_tissue"));
+    let (e0, e1) = (
+        sphere_rms(&m0, soft, csf, c, r * MM),
+        sphere_rms(&m1, soft, csf, c, r * MM),
+    );
+    eprintln!(
+        "sphere radius RMS error: {:.4} mm -> {:.4} mm",
+        e0 * 1e3,
+        e1 * 1e3
+    );
+    assert!(e1 < 0.5 * e0, "{e0} -> {e1}");
+    // The ball's volume moves toward 4/3 π r³.
+    let exact = 4.0 / 3.0 * std::f64::consts::PI * (r * MM).powi(3);
+    let vol = |rep: &MeshReport| {
+        rep.structures
+            .iter()
+            .find(|s| s.id == csf)
+            .unwrap()
+            .mesh_volume_m3
+    };
+    eprintln!(
+        "ball volume: voxels {:.1} mm³, smoothed {:.1} mm³, exact {:.1} mm³",
+        vol(&rep0) * 1e9,
+        vol(&rep1) * 1e9,
+        exact * 1e9
+    );
+    assert!((vol(&rep1) - exact).abs() < 0.02 * exact);
+    // Deterministic; the report prints the before/after table.
+    let (m2, _) = mesh(&v, &o);
+    assert_eq!(m1.nodes, m2.nodes);
+    let text = rep1.to_string();
+    assert!(
+        text.contains("interface smoothing") && text.contains("diff_before"),
+        "{text}"
+    );
+}
+
+#[test]
+fn default_head_at_4_mm_with_interface_smoothing() {
+    // Prints the quality table with the smoothing block (min scaled Jacobian before and
+    // after, per-structure volume difference before and after):
+    // `cargo test --test mesh_hex default_head_at_4_mm_with -- --nocapture`.
+    let (labels, comp) = default_head().unwrap();
+    let mut o = MeshOptions::with_element_size(4.0 * MM);
+    let t0 = std::time::Instant::now();
+    let (m0, _) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let wall0 = t0.elapsed().as_secs_f64();
+    o.hex_smoothing.enabled = true;
+    let t0 = std::time::Instant::now();
+    let (m, rep) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    println!("{rep}");
+    let sm = rep.hex_smoothing.as_ref().unwrap();
+    println!("meshed in {wall0:.2} s without, {wall:.2} s with interface smoothing");
+    assert_eq!(m0.solids, m.solids);
+    assert_eq!(m0.structure, m.structure);
+    // The picture of both (sagittal and axial cuts), kept in the test's target folder.
+    let t = table();
+    for (name, mesh) in [("head_4mm", &m0), ("head_4mm_smoothed", &m)] {
+        let planes = [0, 2].map(|k| headmodel::mesh::CutPlane::through_centre(mesh, k).unwrap());
+        let p = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}.png"));
+        let pic = headmodel::mesh::write_mesh_png(&p, mesh, Some(&t), &planes, None, true).unwrap();
+        assert!(pic.legend.len() > 20, "{:?}", pic.legend);
+        println!("wrote {}", p.display());
+    }
+    assert!(rep.quality.min_scaled_jacobian >= 0.3);
+    assert!((0..m.solids.len()).all(|e| hex8_scaled_jacobian(&m.hex_corners(e)) >= 0.3));
+    assert!(sm.interface_moved > sm.interface_nodes / 2, "{sm:?}");
+    // Volume fidelity: the summed |V_mesh − V_image| over the structures shrinks.
+    let mut err = (0.0, 0.0);
+    for (id, before) in &sm.volume_before_m3 {
+        let s = rep.structures.iter().find(|s| s.id == *id).unwrap();
+        err.0 += (before - s.image_volume_m3).abs();
+        err.1 += (s.mesh_volume_m3 - s.image_volume_m3).abs();
+    }
+    println!(
+        "summed |V_mesh - V_image|: {:.2} cm³ before, {:.2} cm³ after smoothing",
+        err.0 * 1e6,
+        err.1 * 1e6
+    );
+    assert!(err.1 < err.0, "{err:?}");
+}

@@ -53,6 +53,11 @@ pub struct MeshArgs {
     /// Print the full report (quality, per-structure volumes, membranes, warnings).
     #[arg(long)]
     pub report: bool,
+    /// Hex route: smooth material interfaces and the outer surface (nodes moved toward
+    /// the smoothed two-label level, every touched hexahedron kept at scaled Jacobian
+    /// ≥ 0.3; see `MeshOptions::hex_smoothing`). Refused with --method tet.
+    #[arg(long)]
+    pub smooth_interfaces: bool,
     /// Also write a PNG of the mid-sagittal cut through the mesh (plane through the
     /// centre of the mesh's bounding box), coloured by structure, element edges drawn,
     /// with a legend.
@@ -204,6 +209,15 @@ pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
     }
     for m in &args.merges {
         opts.merges.push(parse_merge(m)?);
+    }
+    if args.smooth_interfaces {
+        if opts.method == MeshMethod::Tet {
+            return Err(Box::new(MeshError::InvalidOption {
+                name: "--smooth-interfaces".into(),
+                reason: "applies to the hex route only (the tet route snaps its interfaces)".into(),
+            }));
+        }
+        opts.hex_smoothing.enabled = true;
     }
     let (labels, comp) = match &args.labels {
         Some(p) => (

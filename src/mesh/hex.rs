@@ -39,6 +39,7 @@ use super::faces::{classify_faces, Faces, Side};
 use super::model::{FaceNodes, Mesh, NamedSet, Shell, Solids};
 use super::model::{HEX8_CORNERS, HEX8_FACES};
 use super::quality::{MembraneSummary, MeshReport, QualitySummary, StructureFidelity};
+use super::smooth::smooth_hex;
 use super::{MeshError, MeshOptions};
 use crate::anatomy::{MembraneRule, StructureTable};
 use crate::image::ops::{resample_labels, signed_distance, ResampleOptions};
@@ -376,6 +377,16 @@ pub(crate) fn mesh_hex(
     let prep = prepare(labels, compartments, table, opts, estimate_memory)?;
     // 4. Nodes and elements.
     let mut mesh = build_hex(&prep.grid, prep.comp_grid.as_ref());
+    // Optional interface smoothing, before the facets so that they follow the nodes.
+    let smoothing = opts.hex_smoothing.enabled.then(|| {
+        smooth_hex(
+            &mut mesh,
+            &prep.grid,
+            prep.comp_grid.as_ref(),
+            (labels, &prep.lut),
+            &opts.hex_smoothing,
+        )
+    });
     // 5. Faces: exterior, interfaces, membranes.
     let (exterior, interfaces, shells_by_rule) =
         faces(&prep.grid, prep.comp_grid.as_ref(), &mesh, &prep.rules);
@@ -390,7 +401,7 @@ pub(crate) fn mesh_hex(
         .filter(|(_, &l)| l != 0)
         .map(|(v, _)| v)
         .collect();
-    let report = finish(
+    let mut report = finish(
         &mut mesh,
         prep,
         shells_by_rule,
@@ -399,6 +410,7 @@ pub(crate) fn mesh_hex(
         table,
         opts,
     );
+    report.hex_smoothing = smoothing;
     Ok((mesh, report))
 }
 
@@ -540,6 +552,7 @@ pub(crate) fn finish(
         structures,
         membranes,
         volume_tolerance: opts.volume_tolerance,
+        hex_smoothing: None,
         warnings,
     };
     report

@@ -36,6 +36,7 @@ pub mod model;
 pub mod options;
 pub mod picture;
 pub mod quality;
+mod smooth;
 mod tet;
 pub mod vtu;
 
@@ -49,7 +50,8 @@ pub use model::{
     TET4_FACES,
 };
 pub use options::{
-    Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, TetOptions, DEFAULT_MAX_MEMORY_BYTES,
+    HexSmoothing, Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, TetOptions,
+    DEFAULT_MAX_MEMORY_BYTES,
 };
 pub use picture::{
     rasterise_cut, structure_colour, write_mesh_png, CutPlane, CutRaster, MeshPicture, Panel,
@@ -59,6 +61,7 @@ pub use quality::{
     tet4_in_out_ratio, tet4_quality, tet4_scaled_jacobian, tet_qualities, MembraneSummary,
     MeshReport, QualitySummary, StructureFidelity, TetQuality, TetSummary,
 };
+pub use smooth::HexSmoothingReport;
 pub use tet::{estimate_memory_tet, BCC_NODE_DEGREE, LATTICE_SHIFT};
 pub use vtu::write_vtu;
 

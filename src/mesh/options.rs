@@ -93,6 +93,88 @@ impl TetOptions {
     }
 }
 
+/// Interface smoothing of the hex route ([`MeshMethod::Hex`]); off by default.
+///
+/// Nodes on a material interface or the outer surface (their 8 voxels carry exactly two
+/// labels, background included, and one compartment) move toward the zero level of the
+/// smoothed two-label level `g = G_σ * (χ_a − χ_b)` of the input label volume, searched
+/// along the normal of the same level on the resampled grid, at most `max_move · h` from
+/// their grid position; interior nodes next to them relax toward the mean of their six
+/// edge neighbours. Every move is tried at fractions 1, ½, ¼ of its length and kept at
+/// the first where the scaled Jacobian (at all 8 corners) of every hexahedron touching
+/// the node is at least `min_scaled_jacobian`. See the `smooth`
+/// module source documentation.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct HexSmoothing {
+    /// Run the smoothing. Default false.
+    pub enabled: bool,
+    /// Gauss–Seidel passes. Default 4.
+    pub passes: usize,
+    /// Lower bound (in (0, 1)) on the scaled Jacobian of every touched hexahedron.
+    /// Default 0.3.
+    pub min_scaled_jacobian: f64,
+    /// Gaussian sigma of the level on the resampled grid (which gives the search
+    /// direction), as a fraction of `h` (in [0.25, 2]). Default 0.7.
+    pub sigma: f64,
+    /// Largest displacement of a node from its grid position, as a fraction of `h` (in
+    /// (0, 0.5]). Default 0.5.
+    pub max_move: f64,
+    /// Relax the interior nodes next to the interface (Laplacian). Default true.
+    pub relax_interior: bool,
+}
+
+impl Default for HexSmoothing {
+    fn default() -> Self {
+        Self {
+            enabled: false,
+            passes: 4,
+            min_scaled_jacobian: 0.3,
+            sigma: 0.7,
+            max_move: 0.5,
+            relax_interior: true,
+        }
+    }
+}
+
+impl HexSmoothing {
+    /// An error naming the field unless every value is in its range.
+    pub fn validate(&self) -> Result<(), MeshError> {
+        let bad = |name: &str, reason: String| MeshError::InvalidOption {
+            name: format!("hex_smoothing.{name}"),
+            reason,
+        };
+        let j = self.min_scaled_jacobian;
+        if !(j.is_finite() && j > 0.0 && j < 1.0) {
+            return Err(bad(
+                "min_scaled_jacobian",
+                format!("must be in (0, 1), got {j}"),
+            ));
+        }
+        let s = self.sigma;
+        if !(s.is_finite() && (0.25..=2.0).contains(&s)) {
+            return Err(bad(
+                "sigma",
+                format!("must be in [0.25, 2] (fraction of h), got {s}"),
+            ));
+        }
+        let m = self.max_move;
+        if !(m.is_finite() && m > 0.0 && m <= 0.5) {
+            return Err(bad(
+                "max_move",
+                format!("must be in (0, 0.5] (fraction of h), got {m}"),
+            ));
+        }
+        if self.passes > 100 {
+            return Err(bad(
+                "passes",
+                format!("must be at most 100, got {}", self.passes),
+            ));
+        }
+        Ok(())
+    }
+}
+
 /// Merge structures before meshing: every label in `from` becomes `to` (e.g. grey and
 /// white matter → one brain, paper Fig. 7). All keys are structure keys of the table.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
@@ -216,6 +298,9 @@ pub struct MeshOptions {
     /// Options of the tet route (ignored by the hex route).
     #[serde(default)]
     pub tet: TetOptions,
+    /// Interface smoothing of the hex route (ignored by the tet route); off by default.
+    #[serde(default)]
+    pub hex_smoothing: HexSmoothing,
 }
 
 fn default_tolerance() -> f64 {
@@ -244,6 +329,7 @@ impl MeshOptions {
             max_memory_bytes: default_max_memory(),
             node_regions: Vec::new(),
             tet: TetOptions::default(),
+            hex_smoothing: HexSmoothing::default(),
         }
     }
 
@@ -281,6 +367,7 @@ impl MeshOptions {
             }
         }
         self.tet.validate()?;
+        self.hex_smoothing.validate()?;
         let mut names = std::collections::HashSet::new();
         for r in &self.node_regions {
             if r.name.is_empty() || !names.insert(r.name.as_str()) {
@@ -336,6 +423,21 @@ mod tests {
             .to_string()
             .contains("tet.min_dihedral_deg"));
         o.tet.min_dihedral_deg = 10.0;
+        o.hex_smoothing.sigma = 3.0;
+        assert!(o
+            .validate()
+            .unwrap_err()
+            .to_string()
+            .contains("hex_smoothing.sigma"));
+        o.hex_smoothing.sigma = 0.7;
+        let s = MeshOptions::from_json(
+            r#"{"element_size": 0.004, "hex_smoothing": {"enabled": true, "passes": 2}}"#,
+            "o",
+        )
+        .unwrap();
+        assert!(s.hex_smoothing.enabled && s.hex_smoothing.passes == 2);
+        assert_eq!(s.hex_smoothing.min_scaled_jacobian, 0.3);
+        assert!(!MeshOptions::with_element_size(0.004).hex_smoothing.enabled);
         o.tet.min_in_out_ratio = 0.0;
         assert!(o
             .validate()

@@ -443,6 +443,8 @@ pub struct MeshReport {
     pub membranes: Vec<MembraneSummary>,
     /// Relative tolerance used for flagging.
     pub volume_tolerance: f64,
+    /// What the hex interface smoothing did, when it ran.
+    pub hex_smoothing: Option<super::smooth::HexSmoothingReport>,
     /// Warnings: vanished or changed structures, empty or skipped membranes.
     pub warnings: Vec<String>,
 }
@@ -568,6 +570,38 @@ impl std::fmt::Display for MeshReport {
                     ""
                 }
             )?;
+        }
+        if let Some(sm) = &self.hex_smoothing {
+            writeln!(
+                f,
+                "\ninterface smoothing ({} passes, bound {:.2}): min scaled Jacobian {:.4} -> {:.4}; {} of {} interface nodes and {} interior nodes moved, {} fixed",
+                sm.passes,
+                sm.min_scaled_jacobian_bound,
+                sm.min_scaled_jacobian_before,
+                sm.min_scaled_jacobian_after,
+                sm.interface_moved,
+                sm.interface_nodes,
+                sm.interior_moved,
+                sm.fixed_nodes
+            )?;
+            writeln!(
+                f,
+                " id  structure                 before_cm3   diff_before    diff_after"
+            )?;
+            for (id, before) in &sm.volume_before_m3 {
+                if let Some(s) = self.structures.iter().find(|s| s.id == *id) {
+                    let d0 = 100.0 * (before - s.image_volume_m3) / s.image_volume_m3;
+                    writeln!(
+                        f,
+                        "{:3}  {:<24}{:>11.3}  {:>+10.2} %  {:>+10.2} %",
+                        id,
+                        s.key,
+                        before * 1e6,
+                        d0,
+                        s.difference_percent
+                    )?;
+                }
+            }
         }
         let unit = if q.tet.is_some() { "tris" } else { "quads" };
         writeln!(
