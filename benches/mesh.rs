@@ -4,7 +4,9 @@
 //! `cargo bench --bench mesh`. Prints, per element size: elements, nodes, shells, wall time
 //! of `build_mesh` (median of 3; resampling, meshing, sets, axes and report included,
 //! loading the head excluded; `resample_s` is the label resampling alone), peak resident memory of the run (Linux `VmHWM`, reset
-//! before each size), the quality summary and the structures flagged by the report.
+//! before each size), the quality summary and the structures flagged by the report; then
+//! the hex route with interface smoothing (time, minimum scaled Jacobian, summed volume
+//! error before and after).
 
 use std::time::Instant;
 
@@ -102,6 +104,49 @@ fn main() {
         );
     }
     tet_route(&labels, &comp, &table);
+    hex_smoothing(&labels, &comp, &table);
+}
+
+/// Route 1 with interface smoothing: wall time (one run, against the plain route's),
+/// minimum scaled Jacobian after, and the summed `|V_mesh − V_image|` over the structures
+/// before and after smoothing.
+fn hex_smoothing(
+    labels: &headmodel::image::LabelVolume,
+    comp: &headmodel::image::LabelVolume,
+    table: &StructureTable,
+) {
+    println!(
+        "\nhex route with interface smoothing\n{:>5} {:>10} {:>9} {:>9} {:>8} {:>12} {:>12}",
+        "h_mm", "elements", "plain_s", "smooth_s", "minSJ", "dV_before", "dV_after"
+    );
+    for h_mm in [2.0, 3.0, 4.0, 6.0] {
+        let mut opts = MeshOptions::with_element_size(h_mm * 1e-3);
+        let t = Instant::now();
+        let _ = build_mesh(labels, Some(comp), table, &opts).expect("mesh");
+        let plain = t.elapsed().as_secs_f64();
+        opts.hex_smoothing.enabled = true;
+        let t = Instant::now();
+        let (_, rep) = build_mesh(labels, Some(comp), table, &opts).expect("mesh");
+        let smooth = t.elapsed().as_secs_f64();
+        let sm = rep.hex_smoothing.as_ref().expect("smoothing report");
+        let (mut e0, mut e1) = (0.0, 0.0);
+        for (id, before) in &sm.volume_before_m3 {
+            if let Some(s) = rep.structures.iter().find(|s| s.id == *id) {
+                e0 += (before - s.image_volume_m3).abs();
+                e1 += (s.mesh_volume_m3 - s.image_volume_m3).abs();
+            }
+        }
+        println!(
+            "{:>5.1} {:>10} {:>9.3} {:>9.3} {:>8.4} {:>9.1} cm3 {:>9.1} cm3",
+            h_mm,
+            rep.quality.elements,
+            plain,
+            smooth,
+            sm.min_scaled_jacobian_after,
+            e0 * 1e6,
+            e1 * 1e6
+        );
+    }
 }
 
 /// Route 2: per element size, the paper's Table 2 columns (elements, nodes, average and

@@ -162,3 +162,60 @@ fn cut_through_a_node_layer_shows_each_element_once() {
     assert!((covered - area).abs() <= outline, "{covered} vs {area}");
     assert!(rasterise_cut(&mesh, CutPlane::Axial(0.5 * MM), 0.0).is_err());
 }
+
+#[test]
+fn mesh_command_writes_the_png_and_checks_its_flags() {
+    use std::process::Command;
+    let dir = tempfile::tempdir().unwrap();
+    let (vtu, png_path) = (dir.path().join("h.vtu"), dir.path().join("pics/h.png"));
+    let out = Command::new(env!("CARGO_BIN_EXE_headmodel"))
+        .args([
+            "mesh",
+            "--element-size",
+            "10mm",
+            "--smooth-interfaces",
+            "--out",
+        ])
+        .arg(&vtu)
+        .arg("--png")
+        .arg(&png_path)
+        .arg("--png-axial")
+        .output()
+        .unwrap();
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.status.success(),
+        "{stdout} {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(stdout.contains("h.png") && vtu.exists(), "{stdout}");
+    let img = read_png(&png_path);
+    assert!(img.0 > 100 && img.1 > 100);
+    // Two panels side by side: the picture is wider than tall.
+    assert!(img.0 > img.1, "{} x {}", img.0, img.1);
+    // --smooth-interfaces is refused on the tet route, --png-axial without --png by clap.
+    for args in [
+        &[
+            "mesh",
+            "--element-size",
+            "10mm",
+            "--method",
+            "tet",
+            "--smooth-interfaces",
+        ][..],
+        &["mesh", "--element-size", "10mm", "--png-axial"][..],
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_headmodel"))
+            .args(args)
+            .arg("--out")
+            .arg(&vtu)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert!(
+            err.contains("--smooth-interfaces") || err.contains("--png"),
+            "{err}"
+        );
+    }
+}
