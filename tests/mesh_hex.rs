@@ -759,6 +759,31 @@ fn interface_smoothing_brings_a_voxel_sphere_closer_to_the_sphere() {
         exact * 1e9
     );
     assert!((vol(&rep1) - exact).abs() < 0.02 * exact);
+    // Resampled to h = 2 mm: the nodes move toward the boundary of the 1 mm image, and
+    // the radius error and ball volume error shrink there too.
+    let mut o2 = opts(2.0 * MM);
+    let (m20, rep20) = mesh(&v, &o2);
+    o2.hex_smoothing.enabled = true;
+    let (m21, rep21) = mesh(&v, &o2);
+    let (e20, e21) = (
+        sphere_rms(&m20, soft, csf, c, r * MM),
+        sphere_rms(&m21, soft, csf, c, r * MM),
+    );
+    let image = rep20
+        .structures
+        .iter()
+        .find(|s| s.id == csf)
+        .unwrap()
+        .image_volume_m3;
+    eprintln!(
+        "h = 2 mm: radius RMS error {:.4} mm -> {:.4} mm; ball volume {:+.2} % -> {:+.2} % of the image",
+        e20 * 1e3,
+        e21 * 1e3,
+        100.0 * (vol(&rep20) / image - 1.0),
+        100.0 * (vol(&rep21) / image - 1.0)
+    );
+    assert!(e21 < 0.7 * e20, "{e20} -> {e21}");
+    assert!((vol(&rep21) - image).abs() < (vol(&rep20) - image).abs());
     // Deterministic; the report prints the before/after table.
     let (m2, _) = mesh(&v, &o);
     assert_eq!(m1.nodes, m2.nodes);
@@ -800,17 +825,95 @@ fn default_head_at_4_mm_with_interface_smoothing() {
     assert!(rep.quality.min_scaled_jacobian >= 0.3);
     assert!((0..m.solids.len()).all(|e| hex8_scaled_jacobian(&m.hex_corners(e)) >= 0.3));
     assert!(sm.interface_moved > sm.interface_nodes / 2, "{sm:?}");
-    // Volume fidelity: the summed |V_mesh − V_image| over the structures shrinks.
-    let mut err = (0.0, 0.0);
-    for (id, before) in &sm.volume_before_m3 {
-        let s = rep.structures.iter().find(|s| s.id == *id).unwrap();
-        err.0 += (before - s.image_volume_m3).abs();
-        err.1 += (s.mesh_volume_m3 - s.image_volume_m3).abs();
-    }
+    let summed = |rep: &MeshReport| {
+        let sm = rep.hex_smoothing.as_ref().unwrap();
+        let mut err = (0.0, 0.0);
+        for (id, before) in &sm.volume_before_m3 {
+            let s = rep.structures.iter().find(|s| s.id == *id).unwrap();
+            err.0 += (before - s.image_volume_m3).abs();
+            err.1 += (s.mesh_volume_m3 - s.image_volume_m3).abs();
+        }
+        err
+    };
+    let err = summed(&rep);
     println!(
-        "summed |V_mesh - V_image|: {:.2} cm³ before, {:.2} cm³ after smoothing",
+        "summed |V_mesh - V_image|: {:.2} cm³ before, {:.2} cm³ after smoothing (thin layers protected)",
         err.0 * 1e6,
         err.1 * 1e6
     );
-    assert!(err.1 < err.0, "{err:?}");
+    // Without the thin-layer protection every two-label node moves: the summed volume
+    // error shrinks at 4 mm (the resampler's inflated one-element skin is thinned).
+    o.hex_smoothing.protect_thin_layers = false;
+    let (m2, rep2) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let err2 = summed(&rep2);
+    let sm2 = rep2.hex_smoothing.as_ref().unwrap();
+    println!(
+        "unprotected: {} of {} interface nodes moved; summed |V_mesh - V_image|: {:.2} cm³ before, {:.2} cm³ after",
+        sm2.interface_moved,
+        sm2.interface_nodes,
+        err2.0 * 1e6,
+        err2.1 * 1e6
+    );
+    for s in &rep2.structures {
+        println!(
+            "  unprotected {:<24} {:+7.2} %",
+            s.key, s.difference_percent
+        );
+    }
+    assert!(rep2.quality.min_scaled_jacobian >= 0.3);
+    assert_eq!(m2.structure, m.structure);
+    assert!(err2.1 < err2.0, "{err2:?}");
+}
+
+/// A slab of `thick` 1 mm voxels of skin between soft tissue and csf, its planes tilted by
+/// `tilt` (z rises `tilt` voxels per voxel in x).
+fn slab(thick: usize, tilt: f64) -> LabelVolume {
+    let (a, b, c) = (id("soft_tissue"), id("skin"), id("csf"));
+    vol([40; 3], [0.0; 3], |i, _, k| {
+        let z = k as f64 - tilt * i as f64;
+        if z < 15.0 {
+            a
+        } else if z < 15.0 + thick as f64 {
+            b
+        } else if z < 30.0 {
+            c
+        } else {
+            0
+        }
+    })
+}
+
+#[test]
+fn thin_layer_protection_keeps_a_one_element_slab_and_still_smooths_a_thick_one() {
+    let skin = id("skin");
+    let diff = |v: &LabelVolume, smooth: bool, protect: bool| {
+        let mut o = opts(2.0 * MM);
+        o.hex_smoothing.enabled = smooth;
+        o.hex_smoothing.protect_thin_layers = protect;
+        let (_, rep) = mesh(v, &o);
+        assert!(rep.quality.min_scaled_jacobian >= 0.3);
+        rep.structures
+            .iter()
+            .find(|s| s.id == skin)
+            .unwrap()
+            .difference_percent
+    };
+    // A 2 mm slab tilted 0.3 at h = 2 mm: a staircase one element thick.
+    let thin = slab(2, 0.3);
+    let (plain, unprotected, protected) = (
+        diff(&thin, false, true),
+        diff(&thin, true, false),
+        diff(&thin, true, true),
+    );
+    eprintln!("thin slab: {plain:+.2} % plain, {unprotected:+.2} % unprotected, {protected:+.2} % protected");
+    assert!(unprotected < plain - 10.0, "{unprotected} vs {plain}");
+    assert!(protected.abs() < unprotected.abs());
+    // A 6 mm slab (three elements), tilted 0.3, and a flat 3 mm slab whose resampled layer
+    // is too thin: smoothing brings both volumes closer to the image.
+    for (t, tilt) in [(6, 0.3), (3, 0.0)] {
+        let v = slab(t, tilt);
+        let (plain, smoothed) = (diff(&v, false, true), diff(&v, true, true));
+        eprintln!("{t} mm slab, tilt {tilt}: {plain:+.2} % -> {smoothed:+.2} %");
+        assert!(smoothed.abs() < 0.5 * plain.abs(), "{plain} -> {smoothed}");
+    }
 }

@@ -122,6 +122,11 @@ pub struct HexSmoothing {
     pub max_move: f64,
     /// Relax the interior nodes next to the interface (Laplacian). Default true.
     pub relax_interior: bool,
+    /// Keep fixed the interface nodes that share a hexahedron with a *pinch* node (a node
+    /// where the voxels of one label touch only along an edge or at a corner, as at the
+    /// steps of a layer one element thick), so that smoothing does not thin such layers.
+    /// Default true.
+    pub protect_thin_layers: bool,
 }
 
 impl Default for HexSmoothing {
@@ -133,6 +138,7 @@ impl Default for HexSmoothing {
             sigma: 0.7,
             max_move: 0.5,
             relax_interior: true,
+            protect_thin_layers: true,
         }
     }
 }

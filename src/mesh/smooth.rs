@@ -20,15 +20,22 @@
 //!    the *fine* one on the merged input label volume (`σ =` [`FINE_SIGMA`] input
 //!    voxels) gives the interface point, so the nodes move toward the boundary of the
 //!    image itself and not of its resampled, already coarsened copy.
-//! 3. **Projection.** The interface point of a node is the sign change of the fine level
-//!    along `x₀ + t n`, `|t| ≤ max_move · h`, nearest to `t = 0`: 17 samples bracket it,
-//!    10 bisections refine it. With no sign change within reach (a corner of the
-//!    staircase far from the boundary) the point is the end of the search segment where
-//!    `|g|` is smaller, if smaller than at the node; a node with `g = 0` (a flat face)
-//!    stays. Each pass moves
+//! 3. **Projection.** On the line `x₀ + t n`, `|t| ≤ max_move · h`, the fine level is
+//!    normalised, `ĝ = g / Σ_v w |s_v|` (the balance of `a` against `b` among the voxels
+//!    of the pair, blind to third labels), and counts only where at least 5 % of the
+//!    Gaussian's weight lies on voxels of the pair. The interface point is the strict sign
+//!    change of `ĝ` nearest to `t = 0`: 17 samples bracket it, 10 bisections refine it.
+//!    With no sign change within reach (a corner of the staircase far from the boundary)
+//!    the point is the end of the segment where `|ĝ|` is smaller, if smaller than at the
+//!    node; a node with `ĝ = 0` (a flat face) or `ĝ` undefined stays. Each pass moves
 //!    the node from where it is toward its point, tried at fractions 1, ½, ¼ and kept at
 //!    the first where every hexahedron touching the node has scaled Jacobian (minimum
 //!    over its 8 corners, [`hex8_scaled_jacobian`]) at least `min_scaled_jacobian`.
+//!    With `protect_thin_layers`, *pinch* nodes (some label's voxels among the 8 split
+//!    into parts that touch only along an edge or at a corner: the steps of a layer one
+//!    element thick, checkerboards) are fixed, and so are the interface nodes sharing a
+//!    hexahedron with one; otherwise both surfaces of such a layer would be smoothed
+//!    through the pinch node and the layer would thin.
 //! 4. **Relaxation** (`relax_interior`). Interior nodes with an interface node among their
 //!    six edge neighbours move toward the mean of the six, under the same test.
 //!
@@ -45,6 +52,9 @@ use crate::image::LabelVolume;
 
 /// Gaussian sigma of the level on the input label volume, in its voxels.
 pub const FINE_SIGMA: f64 = 0.7;
+/// Fraction of the Gaussian's total weight `(2π)^{3/2} σ³` that must lie on voxels of
+/// the pair for the normalised level to count as defined.
+const MIN_MASS: f64 = 0.05;
 /// Samples of the line search for the interface point, over `[−max_move h, max_move h]`.
 const SEARCH_SAMPLES: usize = 17;
 /// Bisections of the bracketing interval (its length shrinks by 2¹⁰).
@@ -105,6 +115,42 @@ impl Star {
     }
 }
 
+/// Whether some label of the 2×2×2 voxels around a grid node (`lab[o]`, `o = x + 2y +
+/// 4z`) is split into several face-connected parts within the block: the node pinches a
+/// layer (its voxels touch there only along an edge or at a corner).
+fn pinched(lab: &[u8; 8]) -> bool {
+    let mut seen = [false; 8];
+    let mut parts = [0u8; 256];
+    for start in 0..8 {
+        if seen[start] {
+            continue;
+        }
+        let l = lab[start];
+        parts[l as usize] += 1;
+        if parts[l as usize] > 1 {
+            return true;
+        }
+        // Flood the face-connected part of `l` from `start` (neighbours differ in one bit).
+        let mut stack = [0usize; 8];
+        let mut n = 1;
+        stack[0] = start;
+        seen[start] = true;
+        while n > 0 {
+            n -= 1;
+            let o = stack[n];
+            for bit in [1, 2, 4] {
+                let q = o ^ bit;
+                if !seen[q] && lab[q] == l {
+                    seen[q] = true;
+                    stack[n] = q;
+                    n += 1;
+                }
+            }
+        }
+    }
+    false
+}
+
 /// Whether every hexahedron of `star` has scaled Jacobian ≥ `bound` with node `v` at `x`.
 fn star_ok(
     v: usize,
@@ -127,8 +173,9 @@ fn star_ok(
     })
 }
 
-/// The smoothed two-label level `g` of the labels `lut[grid]` and its gradient in voxel
-/// coordinates at `u` (module documentation, step 2), `sigma` in voxels.
+/// The smoothed two-label level `g` of the labels `lut[grid]`, its gradient in voxel
+/// coordinates and the weight on `a` or `b` voxels, `Σ w |s_v|`, at `u` (module
+/// documentation, step 2), `sigma` in voxels.
 pub(crate) fn level(
     grid: &LabelVolume,
     lut: &[u8; 256],
@@ -136,7 +183,7 @@ pub(crate) fn level(
     b: u8,
     sigma: f64,
     u: [f64; 3],
-) -> (f64, [f64; 3]) {
+) -> (f64, [f64; 3], f64) {
     let dims = grid.dims();
     let data = grid.data();
     let r = 3.0 * sigma;
@@ -161,7 +208,7 @@ pub(crate) fn level(
             }
         }
     }
-    let (mut g, mut dg) = (0.0, [0.0; 3]);
+    let (mut g, mut dg, mut mass) = (0.0, [0.0; 3], 0.0);
     for kz in 0..n {
         if w[2][kz] == 0.0 {
             continue;
@@ -191,6 +238,7 @@ pub(crate) fn level(
                     continue;
                 };
                 let ww = s * wx * w[1][ky] * w[2][kz];
+                mass += ww.abs();
                 g += ww;
                 dg[0] += ww * dw[0][kx];
                 dg[1] += ww * dw[1][ky];
@@ -198,7 +246,7 @@ pub(crate) fn level(
             }
         }
     }
-    (g, dg)
+    (g, dg, mass)
 }
 
 /// Smooth the hex `mesh` built on `grid` (and `comp`) in place (module documentation).
@@ -245,15 +293,17 @@ pub(crate) fn smooth_hex(
     // Classes: 0 interior, 1 interface of pair[v], 2 fixed.
     let mut class = vec![2u8; nv];
     let mut pair = vec![[0u8; 2]; nv];
+    let mut pinch = vec![false; nv];
     let home = mesh.nodes.clone();
     for v in 0..nv {
         // Grid corner (i, j, k) sits at voxel coordinates (i − ½, j − ½, k − ½).
         let u = to_voxel(home[v]);
         let g = u.map(|x| (x + 0.5).round() as isize);
         let (mut ls, mut nl) = ([0u8; 3], 0usize);
+        let mut lab = [0u8; 8];
         let mut comps = None;
         let mut comp_mixed = false;
-        for o in 0..8usize {
+        for (o, slot) in lab.iter_mut().enumerate() {
             let q = [
                 g[0] - 1 + (o & 1) as isize,
                 g[1] - 1 + ((o >> 1) & 1) as isize,
@@ -263,6 +313,7 @@ pub(crate) fn smooth_hex(
             let vi =
                 inside.then(|| q[0] as usize + dims[0] * (q[1] as usize + dims[1] * q[2] as usize));
             let l = vi.map_or(0, |vi| data[vi]);
+            *slot = l;
             if nl < 3 && !ls[..nl].contains(&l) {
                 ls[nl] = l;
                 nl += 1;
@@ -279,6 +330,10 @@ pub(crate) fn smooth_hex(
         if comp_mixed {
             continue;
         }
+        if opts.protect_thin_layers && pinched(&lab) {
+            pinch[v] = true;
+            continue;
+        }
         match nl {
             1 => class[v] = 0,
             2 => {
@@ -293,8 +348,26 @@ pub(crate) fn smooth_hex(
             _ => {}
         }
     }
-    // Interior nodes with an interface edge neighbour.
     let star = Star::new(nv, &conn);
+    // Interface nodes sharing an element with a pinch node stay too: where a layer one
+    // element thick steps, its voxels meet at the node only along an edge or a corner,
+    // and smoothing both of its surfaces through that node would thin the layer.
+    let pinch_ring: Vec<bool> = (0..nv)
+        .map(|v| {
+            opts.protect_thin_layers
+                && class[v] == 1
+                && star
+                    .of(v)
+                    .iter()
+                    .any(|&e| conn[e as usize].iter().any(|&w| pinch[w as usize]))
+        })
+        .collect();
+    for v in 0..nv {
+        if pinch_ring[v] {
+            class[v] = 2;
+        }
+    }
+    // Interior nodes with an interface edge neighbour.
     let neighbours = |v: usize| -> Vec<u32> {
         let mut n: Vec<u32> = Vec::with_capacity(24);
         for &e in star.of(v) {
@@ -354,13 +427,14 @@ pub(crate) fn smooth_hex(
         [r[0], r[1], r[2]]
     };
     let mut target: Vec<Option<[f64; 3]>> = vec![None; nv];
+    let min_mass = MIN_MASS * (2.0 * std::f64::consts::PI).powf(1.5) * FINE_SIGMA.powi(3);
     for v in 0..nv {
         if class[v] != 1 {
             continue;
         }
         let [a, b] = pair[v];
         let x0 = home[v];
-        let (_, du) = level(grid, &identity, a, b, sigma, to_voxel(x0));
+        let (_, du, _) = level(grid, &identity, a, b, sigma, to_voxel(x0));
         let gx = inv_t * nalgebra::Vector3::from(du);
         let gn = gx.norm();
         if gn == 0.0 {
@@ -368,42 +442,64 @@ pub(crate) fn smooth_hex(
         }
         let n = gx / gn;
         let at = |t: f64| [0, 1, 2].map(|k| x0[k] + t * n[k]);
-        let f = |t: f64| level(fine_grid, fine_lut, a, b, FINE_SIGMA, to_fine(at(t))).0;
+        // The normalised fine level ĝ = g / Σ w |s|, undefined (None) where less than
+        // MIN_MASS of the kernel's weight lies on `a` or `b` voxels.
+        let f = |t: f64| {
+            let (g, _, m) = level(fine_grid, fine_lut, a, b, FINE_SIGMA, to_fine(at(t)));
+            (m > min_mass).then(|| g / m)
+        };
         let ts: [f64; SEARCH_SAMPLES] = std::array::from_fn(|k| {
             max_move * (2.0 * k as f64 / (SEARCH_SAMPLES - 1) as f64 - 1.0)
         });
         let fs = ts.map(f);
-        // The sign change nearest to the grid position.
-        let mut best: Option<(f64, f64, f64, f64)> = None;
-        for k in 0..SEARCH_SAMPLES - 1 {
-            if (fs[k] > 0.0) == (fs[k + 1] > 0.0) {
-                continue;
-            }
-            let mid = 0.5 * (ts[k] + ts[k + 1]);
-            if best.is_none_or(|b| mid.abs() < (0.5 * (b.0 + b.1)).abs()) {
-                best = Some((ts[k], ts[k + 1], fs[k], fs[k + 1]));
-            }
-        }
         let mid = SEARCH_SAMPLES / 2;
-        if fs[mid] == 0.0 {
+        let Some(f_mid) = fs[mid] else {
+            continue;
+        };
+        if f_mid == 0.0 {
             continue; // already on the interface (a flat face)
         }
-        let Some((mut t0, mut t1, f0, _)) = best else {
-            // No sign change within reach: toward the end of smaller |g|, if smaller.
-            let end = if fs[0].abs() < fs[SEARCH_SAMPLES - 1].abs() {
-                0
-            } else {
-                SEARCH_SAMPLES - 1
-            };
-            if fs[end].abs() < fs[mid].abs() {
-                target[v] = Some(at(ts[end]));
+        // The strict sign change between consecutive defined samples nearest to t = 0.
+        let mut best: Option<(f64, f64, f64)> = None;
+        let defined: Vec<(f64, f64)> = ts
+            .iter()
+            .zip(fs.iter())
+            .filter_map(|(&t, f)| f.map(|f| (t, f)))
+            .collect();
+        for w in defined.windows(2) {
+            let ((ta, fa), (tb, fb)) = (w[0], w[1]);
+            if fa * fb >= 0.0 {
+                continue;
+            }
+            let m = 0.5 * (ta + tb);
+            if best.is_none_or(|b| m.abs() < (0.5 * (b.0 + b.1)).abs()) {
+                best = Some((ta, tb, fa));
+            }
+        }
+        let Some((mut t0, mut t1, f0)) = best else {
+            // No sign change within reach: toward the end of smaller |ĝ|, if smaller.
+            let ends = [0, SEARCH_SAMPLES - 1];
+            let end = ends
+                .iter()
+                .filter_map(|&k| fs[k].map(|f| (k, f.abs())))
+                .min_by(|p, q| p.1.total_cmp(&q.1));
+            if let Some((k, fk)) = end {
+                if fk < f_mid.abs() {
+                    target[v] = Some(at(ts[k]));
+                }
             }
             continue;
         };
         let pos0 = f0 > 0.0;
         for _ in 0..BISECTIONS {
             let tm = 0.5 * (t0 + t1);
-            if (f(tm) > 0.0) == pos0 {
+            let Some(x) = f(tm) else {
+                break;
+            };
+            if x == 0.0 {
+                (t0, t1) = (tm, tm);
+                break;
+            } else if (x > 0.0) == pos0 {
                 t0 = tm;
             } else {
                 t1 = tm;
@@ -457,6 +553,19 @@ mod tests {
     use super::*;
 
     #[test]
+    fn pinch_nodes_are_found() {
+        // A flat interface (x < ½: label 1) and a T-junction of three labels: no pinch.
+        assert!(!pinched(&[1, 2, 1, 2, 1, 2, 1, 2]));
+        assert!(!pinched(&[1, 2, 1, 2, 3, 3, 3, 3]));
+        // A step of a one-voxel layer (label 2 at o = 0 and o = 3, diagonal in z = 0 and
+        // z = 1): pinched; a checkerboard of two labels too.
+        assert!(pinched(&[2, 1, 3, 2, 2, 1, 3, 2]));
+        assert!(pinched(&[1, 2, 2, 1, 2, 1, 1, 2]));
+        // One voxel of a label at a corner is one part: no pinch.
+        assert!(!pinched(&[5, 0, 0, 0, 0, 0, 0, 0]));
+    }
+
+    #[test]
     fn level_is_antisymmetric_across_a_flat_interface() {
         // Label 1 for i < 4, label 2 for i ≥ 4 on an 8 × 8 × 8 grid: the interface is
         // u_x = 3.5, where g = 0 by symmetry; g > 0 on the label-1 side, ∂g/∂u_x < 0.
@@ -466,20 +575,20 @@ mod tests {
         }
         let g = LabelVolume::from_vec([8; 3], nalgebra::Matrix4::identity(), d).unwrap();
         let id: [u8; 256] = std::array::from_fn(|l| l as u8);
-        let (v, dv) = level(&g, &id, 1, 2, 0.7, [3.5, 3.5, 3.5]);
+        let (v, dv, _) = level(&g, &id, 1, 2, 0.7, [3.5, 3.5, 3.5]);
         assert!(v.abs() < 1e-12, "{v}");
         assert!(
             dv[0] < 0.0 && dv[1].abs() < 1e-12 && dv[2].abs() < 1e-12,
             "{dv:?}"
         );
-        let (v1, _) = level(&g, &id, 1, 2, 0.7, [3.0, 3.5, 3.5]);
-        let (v2, _) = level(&g, &id, 1, 2, 0.7, [4.0, 3.5, 3.5]);
+        let (v1, _, _) = level(&g, &id, 1, 2, 0.7, [3.0, 3.5, 3.5]);
+        let (v2, _, _) = level(&g, &id, 1, 2, 0.7, [4.0, 3.5, 3.5]);
         assert!(v1 > 0.0 && (v1 + v2).abs() < 1e-12, "{v1} {v2}");
         // The analytic gradient matches a central difference.
         let e = 1e-6;
-        let (gp, _) = level(&g, &id, 1, 2, 0.7, [3.2 + e, 3.4, 3.6]);
-        let (gm, _) = level(&g, &id, 1, 2, 0.7, [3.2 - e, 3.4, 3.6]);
-        let (_, d) = level(&g, &id, 1, 2, 0.7, [3.2, 3.4, 3.6]);
+        let (gp, _, _) = level(&g, &id, 1, 2, 0.7, [3.2 + e, 3.4, 3.6]);
+        let (gm, _, _) = level(&g, &id, 1, 2, 0.7, [3.2 - e, 3.4, 3.6]);
+        let (_, d, _) = level(&g, &id, 1, 2, 0.7, [3.2, 3.4, 3.6]);
         assert!(((gp - gm) / (2.0 * e) - d[0]).abs() < 1e-6 * d[0].abs().max(1.0));
     }
 }
