@@ -478,9 +478,56 @@ pub fn tri_normal_area(p: [[f64; 3]; 3]) -> ([f64; 3], f64) {
     (c.map(|x| x / m), 0.5 * m)
 }
 
+/// Node → element table (CSR) of a connectivity list with `N` nodes per element: the
+/// elements around node `v` are `of(v)`, ascending.
+pub(crate) struct Star {
+    start: Vec<u32>,
+    elems: Vec<u32>,
+}
+
+impl Star {
+    /// The table of `conn` over `nv` nodes (counting sort: linear in the element count).
+    pub(crate) fn new<const N: usize>(nv: usize, conn: &[[u32; N]]) -> Self {
+        let mut start = vec![0u32; nv + 1];
+        for el in conn {
+            for &v in el {
+                start[v as usize + 1] += 1;
+            }
+        }
+        for i in 0..nv {
+            start[i + 1] += start[i];
+        }
+        let mut next = start.clone();
+        let mut elems = vec![0u32; N * conn.len()];
+        for (e, el) in conn.iter().enumerate() {
+            for &v in el {
+                elems[next[v as usize] as usize] = e as u32;
+                next[v as usize] += 1;
+            }
+        }
+        Self { start, elems }
+    }
+
+    /// The elements around node `v`.
+    #[inline]
+    pub(crate) fn of(&self, v: usize) -> &[u32] {
+        &self.elems[self.start[v] as usize..self.start[v + 1] as usize]
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn star_lists_the_elements_of_each_node() {
+        // Two tetrahedra sharing the face (1, 2, 3); node 5 is in none.
+        let star = Star::new(6, &[[0u32, 1, 2, 3], [1, 2, 3, 4]]);
+        assert_eq!(star.of(0), [0]);
+        assert_eq!(star.of(2), [0, 1]);
+        assert_eq!(star.of(4), [1]);
+        assert!(star.of(5).is_empty());
+    }
 
     #[test]
     fn tet_faces_point_outward_and_volume() {

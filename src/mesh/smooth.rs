@@ -45,7 +45,7 @@
 
 use serde::Serialize;
 
-use super::model::{Mesh, Solids, HEX8_CORNER_EDGES};
+use super::model::{Mesh, Solids, Star, HEX8_CORNER_EDGES};
 use super::options::HexSmoothing;
 use super::quality::hex8_scaled_jacobian;
 use crate::image::LabelVolume;
@@ -81,38 +81,6 @@ pub struct HexSmoothingReport {
     pub passes: usize,
     /// Mesh volume per structure id before smoothing (m³), ascending id.
     pub volume_before_m3: Vec<(u8, f64)>,
-}
-
-/// Node → hexahedra table (CSR).
-struct Star {
-    start: Vec<u32>,
-    elems: Vec<u32>,
-}
-
-impl Star {
-    fn new(nv: usize, conn: &[[u32; 8]]) -> Self {
-        let mut start = vec![0u32; nv + 1];
-        for h in conn {
-            for &v in h {
-                start[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..nv {
-            start[i + 1] += start[i];
-        }
-        let mut next = start.clone();
-        let mut elems = vec![0u32; 8 * conn.len()];
-        for (e, h) in conn.iter().enumerate() {
-            for &v in h {
-                elems[next[v as usize] as usize] = e as u32;
-                next[v as usize] += 1;
-            }
-        }
-        Self { start, elems }
-    }
-    fn of(&self, v: usize) -> &[u32] {
-        &self.elems[self.start[v] as usize..self.start[v + 1] as usize]
-    }
 }
 
 /// Whether some label of the 2×2×2 voxels around a grid node (`lab[o]`, `o = x + 2y +

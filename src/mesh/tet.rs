@@ -48,7 +48,7 @@
 
 use super::faces::{classify_faces, Faces, Side};
 use super::hex::{estimate_memory, finish, prepare, MemoryEstimate, Rule};
-use super::model::{FaceNodes, Mesh, Solids, TET4_FACES};
+use super::model::{FaceNodes, Mesh, Solids, Star, TET4_FACES};
 use super::quality::{tet4_dihedral_cosines, tet4_in_out_ratio, MeshReport};
 use super::{MeshError, MeshOptions};
 use crate::anatomy::StructureTable;
@@ -217,39 +217,6 @@ struct Bounds {
     cmax: f64,
     /// ρ_min.
     rho: f64,
-}
-
-/// Node → tetrahedra table (CSR).
-struct Star {
-    start: Vec<u32>,
-    tets: Vec<u32>,
-}
-
-impl Star {
-    fn new(nv: usize, conn: &[[u32; 4]]) -> Self {
-        let mut start = vec![0u32; nv + 1];
-        for t in conn {
-            for &v in t {
-                start[v as usize + 1] += 1;
-            }
-        }
-        for i in 0..nv {
-            start[i + 1] += start[i];
-        }
-        let mut next = start.clone();
-        let mut tets = vec![0u32; 4 * conn.len()];
-        for (e, t) in conn.iter().enumerate() {
-            for &v in t {
-                tets[next[v as usize] as usize] = e as u32;
-                next[v as usize] += 1;
-            }
-        }
-        Self { start, tets }
-    }
-    #[inline]
-    fn of(&self, v: usize) -> &[u32] {
-        &self.tets[self.start[v] as usize..self.start[v + 1] as usize]
-    }
 }
 
 /// Worst in-out ratio over the star of `v` with `v` at `x`, or `None` if a bound fails.
