@@ -680,3 +680,240 @@ fn default_head_at_4_mm() {
     }
     assert!(m.compartment.is_some());
 }
+
+/// RMS of `|x − c| − r` (m) over the nodes of the interface `a | b`.
+fn sphere_rms(m: &Mesh, a: u8, b: u8, c: [f64; 3], r: f64) -> f64 {
+    let mut ns: Vec<u32> = m
+        .interface(a, b)
+        .unwrap()
+        .facets
+        .iter()
+        .flat_map(|f| f.nodes.as_slice().to_vec())
+        .collect();
+    ns.sort_unstable();
+    ns.dedup();
+    let s: f64 = ns
+        .iter()
+        .map(|&n| {
+            let p = m.nodes[n as usize];
+            let d = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
+            (dot(d, d).sqrt() - r).powi(2)
+        })
+        .sum();
+    (s / ns.len() as f64).sqrt()
+}
+
+#[test]
+fn interface_smoothing_brings_a_voxel_sphere_closer_to_the_sphere() {
+    // A csf ball of radius 7 mm in soft tissue, 1 mm voxels, meshed as it is.
+    let (n, r) = (24, 7.0);
+    let v = sphere_in_box(n, r);
+    let c = [(n as f64 - 1.0) / 2.0 * MM; 3];
+    let mut o = opts(MM);
+    let (m0, rep0) = mesh(&v, &o);
+    assert!(rep0.hex_smoothing.is_none());
+    o.hex_smoothing.enabled = true;
+    let (m1, rep1) = mesh(&v, &o);
+    // Labels, connectivity and facet lists unchanged; only nodes moved.
+    assert_eq!(m0.solids, m1.solids);
+    assert_eq!(m0.structure, m1.structure);
+    assert_eq!(m0.nodes.len(), m1.nodes.len());
+    assert_eq!(m0.exterior.len(), m1.exterior.len());
+    assert_eq!(rep0.interface_facets, rep1.interface_facets);
+    // No hexahedron below the bound (0.3 by default).
+    let sm = rep1.hex_smoothing.as_ref().unwrap();
+    assert_eq!(sm.min_scaled_jacobian_bound, 0.3);
+    assert_eq!(sm.min_scaled_jacobian_before, 1.0);
+    assert!((0..m1.solids.len()).all(|e| hex8_scaled_jacobian(&m1.hex_corners(e)) >= 0.3));
+    assert!(rep1.quality.min_scaled_jacobian >= 0.3);
+    assert_eq!(
+        sm.min_scaled_jacobian_after,
+        rep1.quality.min_scaled_jacobian
+    );
+    assert!(sm.interface_moved > 0 && sm.interface_moved <= sm.interface_nodes);
+    // The radius error of the interface nodes shrinks.
+    let (csf, soft) = (id("csf"), id("soft_tissue"));
+    let (e0, e1) = (
+        sphere_rms(&m0, soft, csf, c, r * MM),
+        sphere_rms(&m1, soft, csf, c, r * MM),
+    );
+    eprintln!(
+        "sphere radius RMS error: {:.4} mm -> {:.4} mm",
+        e0 * 1e3,
+        e1 * 1e3
+    );
+    assert!(e1 < 0.5 * e0, "{e0} -> {e1}");
+    // The ball's volume moves toward 4/3 π r³.
+    let exact = 4.0 / 3.0 * std::f64::consts::PI * (r * MM).powi(3);
+    let vol = |rep: &MeshReport| {
+        rep.structures
+            .iter()
+            .find(|s| s.id == csf)
+            .unwrap()
+            .mesh_volume_m3
+    };
+    eprintln!(
+        "ball volume: voxels {:.1} mm³, smoothed {:.1} mm³, exact {:.1} mm³",
+        vol(&rep0) * 1e9,
+        vol(&rep1) * 1e9,
+        exact * 1e9
+    );
+    assert!((vol(&rep1) - exact).abs() < 0.02 * exact);
+    // Resampled to h = 2 mm: the nodes move toward the boundary of the 1 mm image, and
+    // the radius error and ball volume error shrink there too.
+    let mut o2 = opts(2.0 * MM);
+    let (m20, rep20) = mesh(&v, &o2);
+    o2.hex_smoothing.enabled = true;
+    let (m21, rep21) = mesh(&v, &o2);
+    let (e20, e21) = (
+        sphere_rms(&m20, soft, csf, c, r * MM),
+        sphere_rms(&m21, soft, csf, c, r * MM),
+    );
+    let image = rep20
+        .structures
+        .iter()
+        .find(|s| s.id == csf)
+        .unwrap()
+        .image_volume_m3;
+    eprintln!(
+        "h = 2 mm: radius RMS error {:.4} mm -> {:.4} mm; ball volume {:+.2} % -> {:+.2} % of the image",
+        e20 * 1e3,
+        e21 * 1e3,
+        100.0 * (vol(&rep20) / image - 1.0),
+        100.0 * (vol(&rep21) / image - 1.0)
+    );
+    assert!(e21 < 0.7 * e20, "{e20} -> {e21}");
+    assert!((vol(&rep21) - image).abs() < (vol(&rep20) - image).abs());
+    // Deterministic; the report prints the before/after table.
+    let (m2, _) = mesh(&v, &o);
+    assert_eq!(m1.nodes, m2.nodes);
+    let text = rep1.to_string();
+    assert!(
+        text.contains("interface smoothing") && text.contains("diff_before"),
+        "{text}"
+    );
+}
+
+#[test]
+fn default_head_at_4_mm_with_interface_smoothing() {
+    // Prints the quality table with the smoothing block (min scaled Jacobian before and
+    // after, per-structure volume difference before and after):
+    // `cargo test --test mesh_hex default_head_at_4_mm_with -- --nocapture`.
+    let (labels, comp) = default_head().unwrap();
+    let mut o = MeshOptions::with_element_size(4.0 * MM);
+    let t0 = std::time::Instant::now();
+    let (m0, _) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let wall0 = t0.elapsed().as_secs_f64();
+    o.hex_smoothing.enabled = true;
+    let t0 = std::time::Instant::now();
+    let (m, rep) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let wall = t0.elapsed().as_secs_f64();
+    println!("{rep}");
+    let sm = rep.hex_smoothing.as_ref().unwrap();
+    println!("meshed in {wall0:.2} s without, {wall:.2} s with interface smoothing");
+    assert_eq!(m0.solids, m.solids);
+    assert_eq!(m0.structure, m.structure);
+    // The picture of both (sagittal and axial cuts), kept in the test's target folder.
+    let t = table();
+    for (name, mesh) in [("head_4mm", &m0), ("head_4mm_smoothed", &m)] {
+        let planes = [0, 2].map(|k| headmodel::mesh::CutPlane::through_centre(mesh, k).unwrap());
+        let p = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}.png"));
+        let pic = headmodel::mesh::write_mesh_png(&p, mesh, Some(&t), &planes, None, true).unwrap();
+        assert!(pic.legend.len() > 20, "{:?}", pic.legend);
+        println!("wrote {}", p.display());
+    }
+    assert!(rep.quality.min_scaled_jacobian >= 0.3);
+    assert!((0..m.solids.len()).all(|e| hex8_scaled_jacobian(&m.hex_corners(e)) >= 0.3));
+    assert!(sm.interface_moved > sm.interface_nodes / 2, "{sm:?}");
+    let summed = |rep: &MeshReport| {
+        let sm = rep.hex_smoothing.as_ref().unwrap();
+        let mut err = (0.0, 0.0);
+        for (id, before) in &sm.volume_before_m3 {
+            let s = rep.structures.iter().find(|s| s.id == *id).unwrap();
+            err.0 += (before - s.image_volume_m3).abs();
+            err.1 += (s.mesh_volume_m3 - s.image_volume_m3).abs();
+        }
+        err
+    };
+    let err = summed(&rep);
+    println!(
+        "summed |V_mesh - V_image|: {:.2} cm³ before, {:.2} cm³ after smoothing (thin layers protected)",
+        err.0 * 1e6,
+        err.1 * 1e6
+    );
+    // Without the thin-layer protection every two-label node moves: the summed volume
+    // error shrinks at 4 mm (the resampler's inflated one-element skin is thinned).
+    o.hex_smoothing.protect_thin_layers = false;
+    let (m2, rep2) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let err2 = summed(&rep2);
+    let sm2 = rep2.hex_smoothing.as_ref().unwrap();
+    println!(
+        "unprotected: {} of {} interface nodes moved; summed |V_mesh - V_image|: {:.2} cm³ before, {:.2} cm³ after",
+        sm2.interface_moved,
+        sm2.interface_nodes,
+        err2.0 * 1e6,
+        err2.1 * 1e6
+    );
+    for s in &rep2.structures {
+        println!(
+            "  unprotected {:<24} {:+7.2} %",
+            s.key, s.difference_percent
+        );
+    }
+    assert!(rep2.quality.min_scaled_jacobian >= 0.3);
+    assert_eq!(m2.structure, m.structure);
+    assert!(err2.1 < err2.0, "{err2:?}");
+}
+
+/// A slab of `thick` 1 mm voxels of skin between soft tissue and csf, its planes tilted by
+/// `tilt` (z rises `tilt` voxels per voxel in x).
+fn slab(thick: usize, tilt: f64) -> LabelVolume {
+    let (a, b, c) = (id("soft_tissue"), id("skin"), id("csf"));
+    vol([40; 3], [0.0; 3], |i, _, k| {
+        let z = k as f64 - tilt * i as f64;
+        if z < 15.0 {
+            a
+        } else if z < 15.0 + thick as f64 {
+            b
+        } else if z < 30.0 {
+            c
+        } else {
+            0
+        }
+    })
+}
+
+#[test]
+fn thin_layer_protection_keeps_a_one_element_slab_and_still_smooths_a_thick_one() {
+    let skin = id("skin");
+    let diff = |v: &LabelVolume, smooth: bool, protect: bool| {
+        let mut o = opts(2.0 * MM);
+        o.hex_smoothing.enabled = smooth;
+        o.hex_smoothing.protect_thin_layers = protect;
+        let (_, rep) = mesh(v, &o);
+        assert!(rep.quality.min_scaled_jacobian >= 0.3);
+        rep.structures
+            .iter()
+            .find(|s| s.id == skin)
+            .unwrap()
+            .difference_percent
+    };
+    // A 2 mm slab tilted 0.3 at h = 2 mm: a staircase one element thick.
+    let thin = slab(2, 0.3);
+    let (plain, unprotected, protected) = (
+        diff(&thin, false, true),
+        diff(&thin, true, false),
+        diff(&thin, true, true),
+    );
+    eprintln!("thin slab: {plain:+.2} % plain, {unprotected:+.2} % unprotected, {protected:+.2} % protected");
+    assert!(unprotected < plain - 10.0, "{unprotected} vs {plain}");
+    assert!(protected.abs() < unprotected.abs());
+    // A 6 mm slab (three elements), tilted 0.3, and a flat 3 mm slab whose resampled layer
+    // is too thin: smoothing brings both volumes closer to the image.
+    for (t, tilt) in [(6, 0.3), (3, 0.0)] {
+        let v = slab(t, tilt);
+        let (plain, smoothed) = (diff(&v, false, true), diff(&v, true, true));
+        eprintln!("{t} mm slab, tilt {tilt}: {plain:+.2} % -> {smoothed:+.2} %");
+        assert!(smoothed.abs() < 0.5 * plain.abs(), "{plain} -> {smoothed}");
+    }
+}

@@ -28,12 +28,15 @@
 
 pub mod abaqus;
 pub mod cli;
+mod faces;
 pub mod gmsh;
 mod hex;
 pub mod lsdyna;
 pub mod model;
 pub mod options;
+pub mod picture;
 pub mod quality;
+mod smooth;
 mod tet;
 pub mod vtu;
 
@@ -47,13 +50,18 @@ pub use model::{
     TET4_FACES,
 };
 pub use options::{
-    Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, TetOptions, DEFAULT_MAX_MEMORY_BYTES,
+    HexSmoothing, Merge, MeshMethod, MeshOptions, NamedRegion, NodeRegion, TetOptions,
+    DEFAULT_MAX_MEMORY_BYTES,
+};
+pub use picture::{
+    rasterise_cut, structure_colour, write_mesh_png, CutPlane, CutRaster, MeshPicture, Panel,
 };
 pub use quality::{
     hex8_edge_aspect_ratio, hex8_scaled_jacobian, scaled_jacobians, tet4_dihedral_cosines,
     tet4_in_out_ratio, tet4_quality, tet4_scaled_jacobian, tet_qualities, MembraneSummary,
     MeshReport, QualitySummary, StructureFidelity, TetQuality, TetSummary,
 };
+pub use smooth::HexSmoothingReport;
 pub use tet::{estimate_memory_tet, BCC_NODE_DEGREE, LATTICE_SHIFT};
 pub use vtu::write_vtu;
 
