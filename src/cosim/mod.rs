@@ -8,6 +8,8 @@
 //! - [`fsm`]: the FMI 2.0 state machine as data (each function's allowed states) and the
 //!   status escalation OK < Warning < Discard < Error < Fatal.
 //! - [`resource`]: the fmuResourceLocation URI in all its legal forms → a directory.
+//! - [`coupling`]: an impact by co-simulation, a rigid impactor with a lumped pad law
+//!   outside the head, exchanging force and impact-site motion at communication points.
 //! - [`simulation`]: [`HeadSimulation`], one FMU instance: parameters, inputs, meshing at
 //!   exit of initialisation, `do_step`, outputs, versioned state snapshots.
 //!
@@ -27,6 +29,7 @@
 //! println!("head CG acceleration y = {} m/s²", sim.get_real(vr::HEAD_ACCELERATION[1]).unwrap());
 //! ```
 
+pub mod coupling;
 pub mod fsm;
 pub mod resource;
 pub mod simulation;
