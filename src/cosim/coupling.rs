@@ -318,10 +318,15 @@ impl RigidImpactor {
     /// Advances by `tau` (s) under the constant force `force` (N, acting on the impactor):
     /// V ← V + F τ / M, X ← X + V τ + ½ F τ² / M (exact for a constant force).
     pub fn advance(&mut self, force: [f64; 3], tau: f64) {
-        for c in 0..3 {
-            let a = force[c] / self.mass;
-            self.position[c] += self.velocity[c] * tau + 0.5 * a * tau * tau;
-            self.velocity[c] += a * tau;
+        for ((x, v), f) in self
+            .position
+            .iter_mut()
+            .zip(self.velocity.iter_mut())
+            .zip(force)
+        {
+            let a = f / self.mass;
+            *x += *v * tau + 0.5 * a * tau * tau;
+            *v += a * tau;
         }
     }
 
