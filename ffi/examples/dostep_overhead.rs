@@ -22,7 +22,10 @@
 //! thread, and prints the instructions per DoStep of each side, (I(1 + k) − I(1)) / k
 //! (meshing and set-up cancel), and their ratio.
 //!
-//! `cargo run -p headmodel-ffi --release --example dostep_overhead [-- <h m> [rounds]]`
+//! Threads: 1 by default (a single thread is far less disturbed by other load than two
+//! that must both be scheduled at every parallel step); `0` = available parallelism.
+//!
+//! `cargo run -p headmodel-ffi --release --example dostep_overhead [-- <h m> [rounds [threads]]]`
 //! `cargo run -p headmodel-ffi --release --example dostep_overhead -- --callgrind [<h m> [k]]`
 
 use std::ffi::CString;
@@ -240,10 +243,10 @@ fn quantile(sorted: &[f64], q: f64) -> f64 {
     }
 }
 
-fn timing(h: f64, rounds: usize) {
+fn timing(h: f64, rounds: usize, threads: usize) {
     let per_round = 2;
-    let mut fmu = FmuSide::new(h, 0);
-    let mut lib = LibSide::new(h, 0);
+    let mut fmu = FmuSide::new(h, threads as i32);
+    let mut lib = LibSide::new(h, threads);
     let threads = lib.pool.current_num_threads();
     // Warm-up round (caches, page faults, thread start-up), not counted.
     fmu.block(1);
@@ -372,7 +375,8 @@ fn main() {
                 .first()
                 .map_or(0.012, |s| s.parse().expect("element size in m"));
             let rounds = args.get(1).map_or(41, |s| s.parse().expect("rounds"));
-            timing(h, rounds);
+            let threads = args.get(2).map_or(1, |s| s.parse().expect("threads"));
+            timing(h, rounds, threads);
         }
     }
 }
