@@ -3,8 +3,8 @@
 use std::path::PathBuf;
 
 use super::{
-    build_mesh, write_inp, write_k, write_msh, write_vtu, Merge, Mesh, MeshError, MeshMethod,
-    MeshOptions, MeshReport,
+    build_mesh, write_inp, write_k, write_mesh_png, write_msh, write_vtu, CutPlane, Merge, Mesh,
+    MeshError, MeshMethod, MeshOptions, MeshPicture, MeshReport,
 };
 use crate::anatomy::{default_head, StructureTable};
 use crate::image::read_labels;
@@ -53,6 +53,19 @@ pub struct MeshArgs {
     /// Print the full report (quality, per-structure volumes, membranes, warnings).
     #[arg(long)]
     pub report: bool,
+    /// Hex route: smooth material interfaces and the outer surface (nodes moved toward
+    /// the smoothed two-label level, every touched hexahedron kept at scaled Jacobian
+    /// ≥ 0.3; see `MeshOptions::hex_smoothing`). Refused with --method tet.
+    #[arg(long)]
+    pub smooth_interfaces: bool,
+    /// Also write a PNG of the mid-sagittal cut through the mesh (plane through the
+    /// centre of the mesh's bounding box), coloured by structure, element edges drawn,
+    /// with a legend.
+    #[arg(long)]
+    pub png: Option<PathBuf>,
+    /// With --png: add the axial cut through the bounding-box centre beside the sagittal.
+    #[arg(long, requires = "png")]
+    pub png_axial: bool,
 }
 
 /// Parse a length with unit (`mm`, `cm`, `m`; bare = metres) into metres.
@@ -110,6 +123,8 @@ pub struct MeshRun {
     pub report: MeshReport,
     /// The file written.
     pub out: PathBuf,
+    /// The PNG written by `--png`, with what it drew.
+    pub picture: Option<(PathBuf, MeshPicture)>,
 }
 
 /// The export formats, by file extension.
@@ -195,6 +210,15 @@ pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
     for m in &args.merges {
         opts.merges.push(parse_merge(m)?);
     }
+    if args.smooth_interfaces {
+        if opts.method == MeshMethod::Tet {
+            return Err(Box::new(MeshError::InvalidOption {
+                name: "--smooth-interfaces".into(),
+                reason: "applies to the hex route only (the tet route snaps its interfaces)".into(),
+            }));
+        }
+        opts.hex_smoothing.enabled = true;
+    }
     let (labels, comp) = match &args.labels {
         Some(p) => (
             read_labels(p)?,
@@ -218,9 +242,28 @@ pub fn run_cli(args: &MeshArgs) -> Result<MeshRun, Box<dyn std::error::Error>> {
         })?;
     }
     write_mesh(&args.out, &mesh, &library)?;
+    let picture = match &args.png {
+        None => None,
+        Some(p) => {
+            if let Some(dir) = p.parent().filter(|d| !d.as_os_str().is_empty()) {
+                std::fs::create_dir_all(dir).map_err(|source| MeshError::Io {
+                    path: dir.display().to_string(),
+                    source,
+                })?;
+            }
+            let kinds: &[usize] = if args.png_axial { &[0, 2] } else { &[0] };
+            let planes: Vec<CutPlane> = kinds
+                .iter()
+                .filter_map(|&k| CutPlane::through_centre(&mesh, k))
+                .collect();
+            let pic = write_mesh_png(p, &mesh, Some(&table), &planes, None, true)?;
+            Some((p.clone(), pic))
+        }
+    };
     Ok(MeshRun {
         report,
         out: args.out.clone(),
+        picture,
     })
 }
 
