@@ -1406,17 +1406,7 @@ impl Model {
         // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I.
         let inv_vol = 1.0 / vol;
         let lv = kernel::outer_sum(&ve, &d);
-        let l = Matrix3::new(
-            lv[0][0] * inv_vol,
-            lv[0][1] * inv_vol,
-            lv[0][2] * inv_vol,
-            lv[1][0] * inv_vol,
-            lv[1][1] * inv_vol,
-            lv[1][2] * inv_vol,
-            lv[2][0] * inv_vol,
-            lv[2][1] * inv_vol,
-            lv[2][2] * inv_vol,
-        );
+        let l = kernel::velocity_gradient(&lv, inv_vol);
         let m = self.mesh.hex_material[e] as usize;
         let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
         let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[e], vol);
@@ -1509,17 +1499,7 @@ impl Model {
         // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I.
         let inv_vol = 1.0 / vol;
         let lv = kernel::outer_sum_nodes(&ve, &d);
-        let l = Matrix3::new(
-            lv[0][0] * inv_vol,
-            lv[0][1] * inv_vol,
-            lv[0][2] * inv_vol,
-            lv[1][0] * inv_vol,
-            lv[1][1] * inv_vol,
-            lv[1][2] * inv_vol,
-            lv[2][0] * inv_vol,
-            lv[2][1] * inv_vol,
-            lv[2][2] * inv_vol,
-        );
+        let l = kernel::velocity_gradient(&lv, inv_vol);
         let m = self.mesh.tet_material[e] as usize;
         let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
         let sigma = from_sym6(&sig6);

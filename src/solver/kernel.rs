@@ -11,6 +11,8 @@
 // Index loops over lanes are the point here (they auto-vectorise, iterators need not).
 #![allow(clippy::needless_range_loop)]
 
+use nalgebra::Matrix3;
+
 use super::hex8::VOLUME_STENCIL;
 
 /// One Cartesian component of the eight nodes of a hexahedron.
@@ -142,6 +144,22 @@ pub fn hourglass_force(gamma: &[[f64; 8]; 4], u: &Soa8, k: f64, f: &mut Soa8) ->
         }
     }
     0.5 * k * energy
+}
+
+/// The velocity gradient L = (1/V) Σ_I v_I ⊗ ∂V/∂x_I from the summed outer products
+/// `lv` = Σ_I v_I ⊗ ∂V/∂x_I (1/s · m³) and `inv_vol` = 1/V (1/m³).
+pub fn velocity_gradient(lv: &[[f64; 3]; 3], inv_vol: f64) -> Matrix3<f64> {
+    Matrix3::new(
+        lv[0][0] * inv_vol,
+        lv[0][1] * inv_vol,
+        lv[0][2] * inv_vol,
+        lv[1][0] * inv_vol,
+        lv[1][1] * inv_vol,
+        lv[1][2] * inv_vol,
+        lv[2][0] * inv_vol,
+        lv[2][1] * inv_vol,
+        lv[2][2] * inv_vol,
+    )
 }
 
 /// Σ_I a_I ⊗ b_I (N nodes, node-major arrays), summed in node order, as a matrix.
