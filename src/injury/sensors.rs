@@ -8,12 +8,14 @@
 //! [`crate::solver::hex8`]), solved by Newton's method from ξ = 0 (one step for the
 //! mesher's parallelepipeds), inside when |ξ|, |η|, |ζ| ≤ 1 (+10⁻⁹). Tet4: barycentric
 //! coordinates λ from [x1 − x0, x2 − x0, x3 − x0] (λ1, λ2, λ3) = p − x0, λ0 = 1 − Σ, inside
-//! when every λ ≥ −10⁻⁹. A point in no selected element is an error naming the sensor and
-//! the point in mm.
+//! when every λ ≥ −10⁻⁹. Tet10 (the mesher's quadratic tetrahedra are straight-sided, their
+//! mid-edge nodes at the edge midpoints): the same barycentric test on its 4 corners. A
+//! point in no selected element is an error naming the sensor and the point in mm.
 //!
-//! **Interpolation.** Element pressures are constant per element. Each node I of the
-//! containing element gets the nodal value p_I = Σ_s V0_s p_s / Σ_s V0_s over the selected
-//! elements s that contain node I (V0 the reference volumes: only the brain is averaged,
+//! **Interpolation.** Element pressures are constant per element (a tet10's is its
+//! volume average over the Gauss points, [`crate::solver::Scratch::tet10_stress`]). Each
+//! corner node I of the containing element gets the nodal value p_I = Σ_s V0_s p_s / Σ_s V0_s over the selected
+//! elements s that have node I as a corner (V0 the reference volumes: only the brain is averaged,
 //! never the CSF or skull beside it), and the sensor reads p = Σ_I N_I(ξ) p_I. The result is
 //! a fixed linear combination Σ_s w_s p_s (Σ w_s = 1) precomputed at location
 //! ([`LocatedSensor::weights`]). On a uniform grid, a node whose neighbour elements are all
@@ -128,14 +130,10 @@ pub struct SensorSet {
     selection_len: usize,
 }
 
-/// Corner coordinates and node indices of global solid element `e`.
+/// Corner node indices and coordinates of global solid element `e` (hexahedra, linear
+/// tetrahedra, quadratic tetrahedra: [`Mesh::solid_corners`]).
 fn element_nodes(mesh: &Mesh, e: usize) -> (&[u32], Vec<[f64; 3]>) {
-    let nh = mesh.hex.len();
-    let conn: &[u32] = if e < nh {
-        &mesh.hex[e]
-    } else {
-        &mesh.tet[e - nh]
-    };
+    let conn = mesh.solid_corners(e);
     let x = conn.iter().map(|&n| mesh.nodes[n as usize]).collect();
     (conn, x)
 }
@@ -208,7 +206,7 @@ impl SensorSet {
         mesh: &Mesh,
         selection: &Selection,
     ) -> Result<Self, InjuryError> {
-        let ne = mesh.hex.len() + mesh.tet.len();
+        let ne = mesh.solid_count();
         if let Some(&last) = selection.elements().last() {
             if last as usize >= ne {
                 return Err(InjuryError::Mismatch {
@@ -434,7 +432,7 @@ mod tests {
     }
 
     fn all(mesh: &Mesh) -> Selection {
-        let ne = mesh.hex.len() + mesh.tet.len();
+        let ne = mesh.solid_count();
         Selection::from_elements("block", (0..ne as u32).collect()).unwrap()
     }
 
@@ -489,6 +487,62 @@ mod tests {
             // In the first cell: hexahedron 0 or one of its six tetrahedra.
             assert!(corner.sensors()[0].element < if tets { 6 } else { 1 });
         }
+    }
+
+    #[test]
+    fn quadratic_tetrahedra_are_located_and_read_by_their_corners() {
+        // Every other tetrahedron of a 5³ grid made quadratic: a linear field sampled at the
+        // element centroids is read exactly in the interior, as on the linear mesh, and the
+        // sensor in a quadratic element names its global index (after the linear ones).
+        let f = |p: [f64; 3]| -4.0e4 + 1.0e6 * p[0] + 2.5e6 * p[1] - 7.0e5 * p[2];
+        let size = [0.010, 0.012, 0.008];
+        let lin = grid_mesh([5, 5, 5], size, true);
+        let mixed = block::tet4_to_mixed(&lin.nodes, &lin.tet, |e| e % 2 == 1);
+        let mesh = Mesh {
+            nodes: mixed.nodes,
+            tet_material: vec![0; mixed.tet.len()],
+            tet: mixed.tet,
+            tet10_material: vec![0; mixed.tet10.len()],
+            tet10: mixed.tet10,
+            ties: mixed.ties,
+            ..Mesh::default()
+        };
+        assert_eq!(mesh.solid_count(), lin.tet.len());
+        let sel = Selection::from_elements("block", (0..mesh.solid_count() as u32).collect())
+            .unwrap();
+        let pts = [
+            [0.0051, 0.0055, 0.0039],
+            [0.0043, 0.0069, 0.0034],
+            [0.0046, 0.0062, 0.0041],
+        ];
+        let sensors = pts
+            .iter()
+            .enumerate()
+            .map(|(i, &p)| Sensor::new(format!("s{i}"), p))
+            .collect();
+        let set = SensorSet::locate(sensors, &mesh, &sel).unwrap();
+        let values: Vec<f64> = (0..sel.len()).map(|e| f(mesh.solid_centroid(e))).collect();
+        let got = set.interpolate(&values).unwrap();
+        for (g, p) in got.iter().zip(&pts) {
+            assert!((g - f(*p)).abs() < 1e-9 * f(*p).abs(), "{g} vs {}", f(*p));
+        }
+        let nt = mesh.tet.len() as u32;
+        assert!(
+            set.sensors().iter().any(|l| l.element >= nt),
+            "no sensor fell in a quadratic element: {:?}",
+            set.sensors().iter().map(|l| l.element).collect::<Vec<_>>()
+        );
+        for l in set.sensors() {
+            let s: f64 = l.weights.iter().map(|w| w.2).sum();
+            assert!((s - 1.0).abs() < 1e-12);
+            // The containing element is the same point-in-tet answer as on the linear mesh.
+            let corners = mesh.solid_corners(l.element as usize);
+            let x: Vec<[f64; 3]> = corners.iter().map(|&n| mesh.nodes[n as usize]).collect();
+            assert!(tet_inverse(&x, l.sensor.position).is_some());
+        }
+        // A selection index beyond the mixed mesh is refused.
+        let bad = Selection::from_elements("block", vec![mesh.solid_count() as u32]).unwrap();
+        assert!(SensorSet::locate(vec![Sensor::new("a", pts[0])], &mesh, &bad).is_err());
     }
 
     #[test]

@@ -154,6 +154,41 @@ pub struct Mesh {
     pub ties: Vec<MidsideTie>,
 }
 
+impl Mesh {
+    /// Number of solid elements: hexahedra, then linear, then quadratic tetrahedra (the
+    /// global solid order of the scratch stresses and of the injury tracker).
+    pub fn solid_count(&self) -> usize {
+        self.hex.len() + self.tet.len() + self.tet10.len()
+    }
+
+    /// Corner nodes of global solid element `e` (global order as in [`Mesh::solid_count`]):
+    /// the 8 of a hexahedron, the 4 of a tetrahedron, the 4 corners (not the mid-edge nodes)
+    /// of a quadratic tetrahedron. Panics if `e ≥ solid_count()`.
+    pub fn solid_corners(&self, e: usize) -> &[u32] {
+        let (nh, nt) = (self.hex.len(), self.tet.len());
+        if e < nh {
+            &self.hex[e]
+        } else if e < nh + nt {
+            &self.tet[e - nh]
+        } else {
+            &self.tet10[e - nh - nt][..4]
+        }
+    }
+
+    /// Centroid (m, reference configuration) of the corners of global solid element `e`;
+    /// for the straight-sided quadratic tetrahedra this is the element's centroid.
+    pub fn solid_centroid(&self, e: usize) -> [f64; 3] {
+        let corners = self.solid_corners(e);
+        let mut c = [0.0; 3];
+        for &n in corners {
+            for (ca, xa) in c.iter_mut().zip(self.nodes[n as usize]) {
+                *ca += xa;
+            }
+        }
+        c.map(|x| x / corners.len() as f64)
+    }
+}
+
 /// How tetrahedra treat the volumetric response.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub enum TetFormulation {
