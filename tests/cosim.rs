@@ -420,3 +420,219 @@ fn tet_mesh_steps_equal_the_library_loop() {
     run(&mut sim, 4, 2, pulse);
     assert_eq!(sim.get_fmu_state().unwrap(), end);
 }
+
+/// `mesh.order` = 2 (with `mesh.method` = 2): the paper's hybrid mesh, quadratic tetrahedra
+/// in the brain, CSF, sinuses and eyes tied to linear ones elsewhere, at 12 mm. The facade's
+/// patch and wave are the library's quadratic ones, a force pulse with a blast pressure
+/// steps equal the library's loop bit for bit, the brain pressure extremes are those of the
+/// brain's linear and quadratic elements, the injury outputs and the sensors read what the
+/// library's tracker and sensor set read, and a restore reruns identically.
+#[test]
+fn quadratic_mesh_steps_equal_the_library_loop() {
+    use headmodel::solver::{
+        facet_midsides, from_mesh, solver_element_index, solver_structure, ElementKind,
+        ForceHistory, ForcePatch, IncidentWave,
+    };
+    let mut sim = HeadSimulation::new("tet10", None);
+    sim.set_reals(&[(vr::ELEMENT_SIZE, H)]).unwrap();
+    sim.set_integers(&[(vr::MESH_METHOD, 2), (vr::MESH_ORDER, 2), (vr::THREADS, 2)])
+        .unwrap();
+    sim.setup_experiment(0.0, Some(0.01)).unwrap();
+    sim.enter_initialization_mode().unwrap();
+    sim.exit_initialization_mode().unwrap();
+    assert_eq!(sim.get_integer(vr::MESH_ORDER).unwrap(), 2);
+    let model = sim.model().unwrap().clone();
+    // The library's mixed mesh of the same head: the model is built from it.
+    let table = StructureTable::default_table();
+    let (labels, compartments) = headmodel::anatomy::default_head().unwrap();
+    let mut options = MeshOptions::with_element_size(H);
+    options.method = MeshMethod::Tet;
+    options.quadratic = vec!["paper".into()];
+    let (mesh, _) = build_mesh(&labels, Some(&compartments), &table, &options).unwrap();
+    let headmodel::mesh::Solids::Tet10(mixed) = &mesh.solids else {
+        panic!("not a mixed mesh")
+    };
+    let input = from_mesh(
+        &mesh,
+        &headmodel::material::MaterialLibrary::default(),
+        &table,
+    )
+    .unwrap();
+    assert_eq!(model.mesh(), &input.mesh);
+    let (nl, nq) = (model.mesh().tet.len(), model.mesh().tet10.len());
+    assert!(nl > 1000 && nq > 1000, "{nl} linear, {nq} quadratic");
+    assert!(model.mesh().hex.is_empty() && !model.mesh().ties.is_empty());
+    // Loads: the quadratic patch and wave of the library on the same exterior.
+    let midsides = facet_midsides(&mesh.exterior, mixed).unwrap();
+    let (nodes, weights, site) = sim
+        .patch()
+        .map(|(n, w, s)| (n.to_vec(), w.to_vec(), s))
+        .unwrap();
+    let patch = ForcePatch::new_quadratic(
+        &mesh.nodes,
+        &mesh.exterior,
+        &midsides,
+        site,
+        0.015,
+        ForceHistory::table(vec![(0.0, [0.0; 3])]).unwrap(),
+    )
+    .unwrap();
+    assert_eq!(
+        (patch.nodes, patch.weights),
+        (nodes.clone(), weights.clone())
+    );
+    let upstream = mesh
+        .nodes
+        .iter()
+        .copied()
+        .min_by(|a, b| (-a[1]).total_cmp(&-b[1]))
+        .unwrap();
+    let lib_wave = IncidentWave::new_quadratic(
+        &mesh.exterior,
+        &midsides,
+        &mesh.nodes,
+        PressureHistory::default(),
+        upstream,
+        [0.0, -1.0, 0.0],
+        727.0,
+        1.0,
+    )
+    .unwrap();
+    let wave = sim.wave().unwrap().clone();
+    assert_eq!(wave, lib_wave);
+    // Force pulse and a constant blast pressure from the first step.
+    let p0 = 1.5e4;
+    let input_at = |k: usize| (pulse(k).0, p0);
+    let mut state = sim.solver_state().unwrap().clone();
+    let per = (COMM / model.dt()).round() as usize;
+    assert_eq!(model.dt(), 1e-6);
+    run(&mut sim, 0, 4, input_at);
+    let after = sim.get_fmu_state().unwrap();
+    run(&mut sim, 4, 2, input_at);
+    let blast = PressureHistory::table(vec![(0.0, p0), (1.0, p0)]).unwrap();
+    let selection = Selection::brain(&solver_structure(&mesh), &table).unwrap();
+    let mut tracker = InjuryTracker::new(&model, selection, TrackerOptions::default()).unwrap();
+    let mut scratch = model.scratch();
+    // The leapfrog impulse Σ Δt_v F_y of the applied loads (the first step a half step).
+    let mut impulse = 0.0;
+    for k in 0..6 {
+        let fy = pulse(k).0;
+        for _ in 0..per {
+            let first = state.step == 0;
+            model
+                .run(&mut state, &mut scratch, 1, |t, fe| {
+                    for (&n, &w) in nodes.iter().zip(&weights) {
+                        fe[n as usize][1] += w * fy;
+                    }
+                    wave.apply_with(t, |tau| blast.value(tau), fe);
+                    let total: f64 = fe.iter().map(|f| f[1]).sum();
+                    impulse += if first { 0.5 } else { 1.0 } * model.dt() * total;
+                })
+                .unwrap();
+            if state.step % 10 == 0 {
+                tracker.update(&model, &state, &scratch).unwrap();
+            }
+        }
+    }
+    assert_eq!(
+        sim.solver_state().unwrap(),
+        &state,
+        "facade and library differ"
+    );
+    // Momentum Σ m v_y (tied mid-edge nodes carry no mass of their own) equals the impulse.
+    let momentum: f64 = model
+        .mass()
+        .iter()
+        .zip(&state.velocity)
+        .map(|(m, v)| m * v[1])
+        .sum();
+    assert!(impulse < 0.0);
+    assert!(
+        (momentum - impulse).abs() < 1e-9 * impulse.abs(),
+        "{momentum} vs {impulse}"
+    );
+    // Brain pressure extremes over the brain's elements, each read by its own kind.
+    let to_solver = solver_element_index(&mesh);
+    let kinds = headmodel::solver::from_mesh::mixed_element_index(&mesh);
+    let (mut pmax, mut pmin) = (f64::NEG_INFINITY, f64::INFINITY);
+    let mut quadratic_brain = 0;
+    for e in mesh
+        .element_sets
+        .iter()
+        .filter(|s| headmodel::anatomy::inspect::BRAIN_KEYS.contains(&s.name.as_str()))
+        .flat_map(|s| s.ids.iter().copied())
+    {
+        let (kind, i) = kinds[e as usize];
+        let sigma = match kind {
+            ElementKind::Tet10 => {
+                quadratic_brain += 1;
+                assert_eq!(to_solver[e as usize] as usize, nl + i as usize);
+                scratch.tet10_stress(i as usize)
+            }
+            _ => scratch.tet_stress(i as usize),
+        };
+        let p = headmodel::injury::metrics::pressure(&sigma);
+        pmax = pmax.max(p);
+        pmin = pmin.min(p);
+    }
+    assert!(
+        quadratic_brain > 1000,
+        "{quadratic_brain} quadratic brain elements"
+    );
+    assert_eq!(sim.get_real(vr::MAX_BRAIN_PRESSURE).unwrap(), pmax);
+    assert_eq!(sim.get_real(vr::MIN_BRAIN_PRESSURE).unwrap(), pmin);
+    assert!(pmax > 0.0 && pmin < 0.0, "{pmin} .. {pmax}");
+    // Injury outputs and sensors as the library's tracker reads them.
+    let sum = tracker.summary();
+    assert!(sum.samples == 6 * per as u64 / 10 && sum.max_strain > 0.0);
+    assert_eq!(sim.get_real(vr::PEAK_MPS).unwrap(), sum.max_strain);
+    assert_eq!(sim.get_real(vr::CSDM15).unwrap(), sum.csdm[0]);
+    assert_eq!(
+        sim.get_real(vr::INJURED_PRESSURE).unwrap(),
+        sum.pressure.percent
+    );
+    let mut in_quadratic = 0;
+    for (k, name) in headmodel::cosim::variables::SENSOR_NAMES.iter().enumerate() {
+        let pos = vr::SENSOR_POSITION[k].map(|r| sim.get_real(r).unwrap());
+        let p = sim.get_real(vr::SENSOR_PRESSURE[k]).unwrap();
+        assert!(p.is_finite() && p != 0.0, "{name}: {p}");
+        if let Ok(set) = SensorSet::locate(
+            vec![Sensor::new(*name, pos)],
+            model.mesh(),
+            tracker.selection(),
+        ) {
+            assert_eq!(set.pressures(&tracker).unwrap()[0], p, "{name}");
+            in_quadratic += usize::from(set.sensors()[0].element as usize >= nl);
+        }
+    }
+    assert!(in_quadratic >= 1, "no sensor read a quadratic element");
+    assert!(sim.get_real(vr::ENERGY_ERROR).unwrap().abs() < 1e-3);
+    // Roll back to 4 steps and rerun the last two: the same state.
+    let end = sim.get_fmu_state().unwrap();
+    sim.set_fmu_state(&after).unwrap();
+    run(&mut sim, 4, 2, input_at);
+    assert_eq!(sim.get_fmu_state().unwrap(), end);
+}
+
+/// `mesh.order` = 2 needs the tetrahedral route; other orders are out of bounds.
+#[test]
+fn quadratic_order_needs_tetrahedra() {
+    let mut sim = HeadSimulation::new("order", None);
+    sim.set_reals(&[(vr::ELEMENT_SIZE, H)]).unwrap();
+    sim.set_integers(&[(vr::MESH_ORDER, 2)]).unwrap();
+    sim.enter_initialization_mode().unwrap();
+    let e = sim.exit_initialization_mode().unwrap_err();
+    let msg = e.to_string();
+    assert!(
+        msg.contains("mesh.order") && msg.contains("mesh.method = 2"),
+        "{msg}"
+    );
+    assert_eq!(sim.state(), FmiState::Error);
+    for bad in [0, 3] {
+        sim.reset().unwrap();
+        let e = sim.set_integers(&[(vr::MESH_ORDER, bad)]).unwrap_err();
+        assert!(e.to_string().contains("mesh.order"), "{e}");
+    }
+    assert!(headmodel::cosim::mesh_order(1, 1).unwrap().is_empty());
+    assert_eq!(headmodel::cosim::mesh_order(2, 2).unwrap(), vec!["paper"]);
+}

@@ -94,6 +94,9 @@ pub struct Setup {
     pub element_size: f64,
     /// `mesh.method`: 1 voxel hexahedra, 2 conforming tetrahedra.
     pub mesh_method: i32,
+    /// `mesh.order`: 1 linear elements, 2 the paper's hybrid with quadratic tetrahedra
+    /// (needs `mesh_method` 2).
+    pub mesh_order: i32,
     /// `solver.threads` (0 = all cores).
     pub threads: i32,
     /// Further Real parameters by name, e.g. `("impact.patchRadius", 0.02)`.
@@ -110,6 +113,7 @@ impl Default for Setup {
         Self {
             element_size: 0.006,
             mesh_method: 1,
+            mesh_order: 1,
             threads: 1,
             reals: Vec::new(),
             start_time: 0.0,
@@ -217,9 +221,19 @@ impl HeadModelFmu {
         let (rv, rx): (Vec<u32>, Vec<f64>) = reals.into_iter().unzip();
         inst.set_real(&rv, &rx)
             .map_err(|e| call_error("fmi2SetReal(parameters)", t0, e))?;
-        let iv = [self.vr("mesh.method")?, self.vr("solver.threads")?];
-        inst.set_integer(&iv, &[setup.mesh_method, setup.threads])
-            .map_err(|e| call_error("fmi2SetInteger(mesh.method, solver.threads)", t0, e))?;
+        let iv = [
+            self.vr("mesh.method")?,
+            self.vr("mesh.order")?,
+            self.vr("solver.threads")?,
+        ];
+        inst.set_integer(&iv, &[setup.mesh_method, setup.mesh_order, setup.threads])
+            .map_err(|e| {
+                call_error(
+                    "fmi2SetInteger(mesh.method, mesh.order, solver.threads)",
+                    t0,
+                    e,
+                )
+            })?;
         FmiInstance::enter_initialization_mode(&mut inst, None, t0, setup.stop_time)
             .map_err(|e| call_error("fmi2SetupExperiment + fmi2EnterInitializationMode", t0, e))?;
         FmiInstance::exit_initialization_mode(&mut inst)

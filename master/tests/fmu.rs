@@ -288,7 +288,10 @@ fn two_instances_in_two_threads_equal_single_runs() {
 
 /// `mesh.method` = 2 through the FMU: the head as conforming tetrahedra at 12 mm, stepped
 /// with a force; the outputs move, the energy balance holds, and variable steps equal
-/// uniform ones as for hexahedra.
+/// uniform ones as for hexahedra. With `mesh.order` = 2 (the paper's hybrid, quadratic
+/// tetrahedra in the brain, CSF, sinuses and eyes) the FMU meshes and runs the same load
+/// with sound outputs (the facade's bit-for-bit test against the library is
+/// tests/cosim.rs::quadratic_mesh_steps_equal_the_library_loop).
 #[test]
 fn tetrahedral_mesh_steps_through_the_fmu() {
     let f = fmu();
@@ -296,20 +299,37 @@ fn tetrahedral_mesh_steps_through_the_fmu() {
     let mixed = schedule(&f, &[&[50, 150], &[200]]);
     let uniform = schedule(&f, &[&[100, 100], &[100, 100]]);
     let mut rows = Vec::new();
-    for (k, steps) in [&mixed, &uniform].into_iter().enumerate() {
-        let mut s = f.instantiate(&format!("tet{k}"), &setup(2)).unwrap();
-        let ints = f.vrs(&["mesh.method", "solver.steps"]).unwrap();
-        assert_eq!(s.get_integers(&ints).unwrap(), [2, 0]);
+    let ints = f
+        .vrs(&["mesh.method", "mesh.order", "solver.steps"])
+        .unwrap();
+    for (k, (steps, order)) in [(&mixed, 1), (&uniform, 1), (&uniform, 2)]
+        .into_iter()
+        .enumerate()
+    {
+        let setup = Setup {
+            mesh_order: order,
+            ..setup(2)
+        };
+        let mut s = f.instantiate(&format!("tet{k}"), &setup).unwrap();
+        assert_eq!(s.get_integers(&ints).unwrap(), [2, order, 0]);
         rows.push(by_microsecond(&run(&mut s, steps, &out).unwrap()));
-        assert_eq!(s.get_integers(&ints).unwrap(), [2, 400]);
+        assert_eq!(s.get_integers(&ints).unwrap(), [2, order, 400]);
     }
     assert_eq!(rows[0][&200], rows[1][&200]);
     assert_eq!(rows[0][&400], rows[1][&400]);
-    let end = &rows[0][&400];
-    let vy = end[col("head.velocity.y")];
-    assert!(vy < 0.0, "head velocity y {vy}");
-    let (pmax, pmin) = (end[col("brain.maxPressure")], end[col("brain.minPressure")]);
-    assert!(pmax > 0.0 && pmin < 0.0, "brain pressures {pmin} .. {pmax}");
-    let err = end[col("solver.energyError")];
-    assert!(err.abs() < 1e-6, "energy error {err} %");
+    for (order, end) in [(1, &rows[0][&400]), (2, &rows[2][&400])] {
+        let vy = end[col("head.velocity.y")];
+        assert!(vy < 0.0, "order {order}: head velocity y {vy}");
+        let (pmax, pmin) = (end[col("brain.maxPressure")], end[col("brain.minPressure")]);
+        assert!(
+            pmax > 0.0 && pmin < 0.0,
+            "order {order}: brain pressures {pmin} .. {pmax}"
+        );
+        let err = end[col("solver.energyError")];
+        assert!(err.abs() < 1e-6, "order {order}: energy error {err} %");
+        for name in ["sensor.frontal.pressure", "injury.peakMPS"] {
+            let x = end[col(name)];
+            assert!(x.is_finite() && x != 0.0, "order {order}: {name} = {x}");
+        }
+    }
 }

@@ -5,7 +5,9 @@
 //! [`HeadSimulation::exit_initialization_mode`] the label volume (the default head from the
 //! resources folder, or the embedded one, or the user's file) is meshed at the element size
 //! by the route of `mesh.method` ([`mesh_method`]: 1 voxel hex8, 2 conforming BCC tet4,
-//! whose pressure is the solver's average nodal pressure), converted with the material
+//! whose pressure is the solver's average nodal pressure) and the element order of
+//! `mesh.order` ([`mesh_order`]: 1 linear, 2 the paper's hybrid with quadratic tetrahedra
+//! in the brain, CSF, sinuses and eyes, tied to the linear rest), converted with the material
 //! library, and the solver model is built with selective mass
 //! scaling to the target step (unless 0), in the instance's own rayon pool. Meshing at exit
 //! (not at enter) lets every parameter be set in initialisation mode too.
@@ -67,8 +69,8 @@ use crate::injury::{self, InjuryState, InjuryTracker, Selection, Thresholds, Tra
 use crate::material::MaterialLibrary;
 use crate::mesh::{build_mesh, Merge, MeshMethod, MeshOptions, Solids};
 use crate::solver::{
-    from_mesh, IncidentWave, MassScaling, Model, PressureHistory, Scratch, SolverConfig,
-    SolverState,
+    facet_midsides, from_mesh, solver_element_index, solver_structure, IncidentWave, MassScaling,
+    Model, PressureHistory, Scratch, SolverConfig, SolverState,
 };
 
 /// Tolerance, in solver steps, of communication points and of rounding a communication
@@ -76,7 +78,7 @@ use crate::solver::{
 pub const COMM_TOLERANCE_STEPS: f64 = 1e-3;
 
 /// Snapshot format version (bump when [`Snapshot`] changes).
-pub const SNAPSHOT_VERSION: u32 = 2;
+pub const SNAPSHOT_VERSION: u32 = 3;
 
 const SNAPSHOT_MAGIC: &[u8; 8] = b"HMFMUST\0";
 
@@ -91,6 +93,10 @@ pub struct Parameters {
     /// Mesh method: 1 = voxel hexahedra (hex8), 2 = conforming BCC tetrahedra (tet4 with
     /// average nodal pressure), as [`MeshMethod::Hex`] and [`MeshMethod::Tet`].
     pub mesh_method: i32,
+    /// Element order: 1 = linear (hex8 or tet4); 2 = the paper's hybrid, quadratic
+    /// tetrahedra (tet10) in [`crate::mesh::PAPER_QUADRATIC_STRUCTURES`] and linear ones
+    /// elsewhere, joined by mid-side ties (needs `mesh_method` 2), as [`mesh_order`].
+    pub mesh_order: i32,
     /// Merge grey into white matter.
     pub merge_brain: bool,
     /// Impact site (m, RAS).
@@ -137,6 +143,7 @@ impl Default for Parameters {
         Self {
             element_size: start_real(vr::ELEMENT_SIZE),
             mesh_method: start_int(vr::MESH_METHOD),
+            mesh_order: start_int(vr::MESH_ORDER),
             merge_brain: matches!(
                 variables::lookup(vr::MERGE_BRAIN, VarType::Boolean).map(|v| v.start),
                 Some(Start::Boolean(true))
@@ -322,10 +329,9 @@ struct Built {
     initial: SolverState,
     skull_nodes: Vec<u32>,
     skull_mass: f64,
-    /// Brain solid elements (hexahedra or tetrahedra, as the mesh), ascending.
+    /// Brain solid elements, global solver indices (hexahedra, linear then quadratic
+    /// tetrahedra: [`crate::solver::Mesh::solid_corners`]), ascending.
     brain_elements: Vec<u32>,
-    /// The mesh is of tetrahedra (brain stresses from the tet list).
-    tet_mesh: bool,
     patch_nodes: Vec<u32>,
     patch_weights: Vec<f64>,
     site: [f64; 3],
@@ -396,6 +402,32 @@ pub fn mesh_method(code: i32) -> Result<MeshMethod, CosimError> {
             name: "mesh.method".into(),
             value: code.to_string(),
             reason: "must be 1 (voxel hexahedra) or 2 (conforming tetrahedra)".into(),
+        }),
+    }
+}
+
+/// The structures meshed with quadratic tetrahedra for the `mesh.order` parameter with
+/// `mesh.method` = `method`: 1 → none (linear elements); 2 → the paper's hybrid (§2.2:
+/// brain, spinal cord, CSF, sinuses, ventricles, venous sinuses and eyes quadratic,
+/// [`crate::mesh::PAPER_QUADRATIC_STRUCTURES`]), which needs `mesh.method` = 2 (the voxel
+/// hexahedra have no quadratic form); anything else is an error naming the parameter.
+pub fn mesh_order(order: i32, method: i32) -> Result<Vec<String>, CosimError> {
+    match (order, method) {
+        (1, _) => Ok(Vec::new()),
+        (2, 2) => Ok(vec![crate::mesh::QUADRATIC_PAPER.to_string()]),
+        (2, _) => Err(CosimError::InvalidValue {
+            name: "mesh.order".into(),
+            value: order.to_string(),
+            reason: format!(
+                "quadratic elements need mesh.method = 2 (conforming tetrahedra), not {method}"
+            ),
+        }),
+        _ => Err(CosimError::InvalidValue {
+            name: "mesh.order".into(),
+            value: order.to_string(),
+            reason: "must be 1 (linear elements) or 2 (the paper's hybrid: quadratic \
+                     tetrahedra in the brain, CSF, sinuses and eyes)"
+                .into(),
         }),
     }
 }
@@ -605,6 +637,7 @@ impl HeadSimulation {
             .map_err(|e| CosimError::Setup(format!("thread pool of {threads} threads: {e}")))?;
         let mut options = MeshOptions::with_element_size(p.element_size);
         options.method = mesh_method(p.mesh_method)?;
+        options.quadratic = mesh_order(p.mesh_order, p.mesh_method)?;
         if p.merge_brain {
             options.merges = vec![
                 Merge {
@@ -664,12 +697,13 @@ impl HeadSimulation {
             skull_nodes = (0..mesh.nodes.len() as u32).collect();
         }
         let skull_mass: f64 = skull_nodes.iter().map(|&n| model.mass()[n as usize]).sum();
-        let tet_mesh = matches!(mesh.solids, Solids::Tet4(_));
+        // The mesher's element sets in solver numbering (hexahedra, tet4, tet10).
+        let to_solver = solver_element_index(&mesh);
         let mut brain_elements: Vec<u32> = mesh
             .element_sets
             .iter()
             .filter(|s| BRAIN_KEYS.contains(&s.name.as_str()))
-            .flat_map(|s| s.ids.iter().copied())
+            .flat_map(|s| s.ids.iter().map(|&e| to_solver[e as usize]))
             .collect();
         brain_elements.sort_unstable();
         if brain_elements.is_empty() {
@@ -694,9 +728,17 @@ impl HeadSimulation {
             .map(|(x, _)| *x)
             .min_by(|a, b| d2(*a, p.impact_site).total_cmp(&d2(*b, p.impact_site)))
             .ok_or_else(|| CosimError::Setup("the mesh has no exterior surface".into()))?;
-        let patch = crate::solver::ForcePatch::new(
+        // Mid-edge nodes of the quadratic exterior facets (none on a linear mesh): such a
+        // facet loads its mid-edge nodes (crate::solver::loads module doc).
+        let midsides = match &mesh.solids {
+            Solids::Tet10(mixed) => facet_midsides(&mesh.exterior, mixed)
+                .map_err(|e| CosimError::Setup(format!("quadratic exterior facets: {e}")))?,
+            _ => Vec::new(),
+        };
+        let patch = crate::solver::ForcePatch::new_quadratic(
             &mesh.nodes,
             &mesh.exterior,
+            &midsides,
             site,
             p.patch_radius,
             crate::solver::ForceHistory::table(vec![(0.0, [0.0; 3])])
@@ -719,8 +761,9 @@ impl HeadSimulation {
             .copied()
             .min_by(|a, b| crate::geom::dot(*a, n).total_cmp(&crate::geom::dot(*b, n)))
             .ok_or_else(|| CosimError::Setup("the mesh has no nodes".into()))?;
-        let wave = IncidentWave::new(
+        let wave = IncidentWave::new_quadratic(
             &mesh.exterior,
+            &midsides,
             &mesh.nodes,
             PressureHistory::default(),
             point,
@@ -734,7 +777,15 @@ impl HeadSimulation {
             t_start.elapsed().as_secs_f64(),
             p.element_size,
             mesh.solids.len(),
-            if tet_mesh { "tetrahedra" } else { "hexahedra" },
+            match &mesh.solids {
+                Solids::Hex8(_) => "hexahedra".to_string(),
+                Solids::Tet4(_) => "tetrahedra".to_string(),
+                Solids::Tet10(_) => format!(
+                    "tetrahedra ({} quadratic, {} tied mid-edge nodes)",
+                    model.mesh().tet10.len(),
+                    model.mesh().ties.len()
+                ),
+            },
             model.mesh().nodes.len(),
             mesh.exterior.len(),
             model.dt(),
@@ -750,7 +801,7 @@ impl HeadSimulation {
                     .map_err(|e| CosimError::Setup(format!("injury: {e}")))?,
                 ..TrackerOptions::default()
             };
-            let selection = Selection::brain(&mesh.structure, &table)
+            let selection = Selection::brain(&solver_structure(&mesh), &table)
                 .map_err(|e| CosimError::Setup(format!("injury selection: {e}")))?;
             Some(
                 InjuryTracker::new(&model, selection, options)
@@ -772,7 +823,7 @@ impl HeadSimulation {
                 let c = sel
                     .elements()
                     .iter()
-                    .map(|&e| mesh.element_centre(e as usize))
+                    .map(|&e| model.mesh().solid_centroid(e as usize))
                     .min_by(|a, b| d2(*a, p.sensors[k]).total_cmp(&d2(*b, p.sensors[k])))
                     .expect("the selection is not empty");
                 self.log.push(LogRecord {
@@ -801,7 +852,6 @@ impl HeadSimulation {
             skull_nodes,
             skull_mass,
             brain_elements,
-            tet_mesh,
             patch_nodes: patch.nodes,
             patch_weights: patch.weights,
             site,
@@ -825,6 +875,7 @@ impl HeadSimulation {
         CosimError,
     > {
         mesh_method(p.mesh_method)?;
+        mesh_order(p.mesh_order, p.mesh_method)?;
         let (table, library, default) = match &self.resources {
             Some(dir) => {
                 let sp = dir.join("structures.json");
@@ -914,12 +965,7 @@ impl HeadSimulation {
         }
         let (mut pmax, mut pmin) = (f64::NEG_INFINITY, f64::INFINITY);
         for &e in &b.brain_elements {
-            let sigma = if b.tet_mesh {
-                b.scratch.tet_stress(e as usize)
-            } else {
-                b.scratch.hex_stress(e as usize)
-            };
-            let p = injury::metrics::pressure(&sigma);
+            let p = injury::metrics::pressure(&b.scratch.solid_stress(e as usize));
             pmax = pmax.max(p);
             pmin = pmin.min(p);
         }
@@ -1209,6 +1255,7 @@ impl HeadSimulation {
             for &(r, x) in values {
                 match r {
                     vr::MESH_METHOD => self.snap.params.mesh_method = x,
+                    vr::MESH_ORDER => self.snap.params.mesh_order = x,
                     vr::THREADS => self.snap.params.threads = x,
                     vr::INJURY_SAMPLE_INTERVAL => self.snap.params.injury_sample_interval = x,
                     _ => {}
@@ -1310,6 +1357,7 @@ impl HeadSimulation {
         self.guard(FmiFunction::GetInteger)?;
         let res = Self::variable(r, VarType::Integer).map(|_| match r {
             vr::MESH_METHOD => self.snap.params.mesh_method,
+            vr::MESH_ORDER => self.snap.params.mesh_order,
             vr::THREADS => self.snap.params.threads,
             vr::INJURY_SAMPLE_INTERVAL => self.snap.params.injury_sample_interval,
             _ => clamp_i32(self.snap.outputs.steps),

@@ -318,6 +318,8 @@ pub mod vr {
     pub const MESH_METHOD: u32 = 2;
     /// Merge grey into white matter.
     pub const MERGE_BRAIN: u32 = 3;
+    /// Element order (1 = linear, 2 = the paper's hybrid with quadratic tetrahedra).
+    pub const MESH_ORDER: u32 = 24;
     /// Impact site x, y, z (m).
     pub const IMPACT_SITE: [u32; 3] = [4, 5, 6];
     /// Force-patch radius (m).
@@ -430,6 +432,19 @@ pub const VARIABLES: &[Variable] = &[
         min: Some(1.0),
         max: Some(2.0),
         description: "Meshing route: 1 = voxel hexahedra (hex8, one element per resampled voxel); 2 = conforming multi-material tetrahedra on a body-centred-cubic lattice of spacing h (tet4, average nodal pressure)",
+    },
+    Variable {
+        name: "mesh.order",
+        vr: vr::MESH_ORDER,
+        ty: VarType::Integer,
+        causality: Causality::Parameter,
+        variability: Variability::Fixed,
+        initial: Initial::Exact,
+        start: Start::Integer(1),
+        unit: None,
+        min: Some(1.0),
+        max: Some(2.0),
+        description: "Element order: 1 = linear (hex8 or tet4); 2 = the paper's hybrid (section 2.2): quadratic tetrahedra (tet10) in the brain, spinal cord, CSF, sinuses, ventricles, venous sinuses and eyes, linear tetrahedra elsewhere, joined by mid-side ties; needs mesh.method = 2",
     },
     Variable {
         name: "mesh.mergeBrain",

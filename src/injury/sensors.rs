@@ -508,8 +508,8 @@ mod tests {
             ..Mesh::default()
         };
         assert_eq!(mesh.solid_count(), lin.tet.len());
-        let sel = Selection::from_elements("block", (0..mesh.solid_count() as u32).collect())
-            .unwrap();
+        let sel =
+            Selection::from_elements("block", (0..mesh.solid_count() as u32).collect()).unwrap();
         let pts = [
             [0.0051, 0.0055, 0.0039],
             [0.0043, 0.0069, 0.0034],

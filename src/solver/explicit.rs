@@ -555,6 +555,12 @@ impl Scratch {
     pub fn tet10_stress(&self, e: usize) -> Sym6 {
         self.elem[self.hex_hourglass.len() + self.tet_volume.len() + e].stress
     }
+    /// Cauchy stress σ (Pa, [`Sym6`] order) of global solid element `e` (hexahedra, then
+    /// linear, then quadratic tetrahedra, as [`Mesh::solid_corners`]): the value of
+    /// [`Self::hex_stress`], [`Self::tet_stress`] or [`Self::tet10_stress`] for its kind.
+    pub fn solid_stress(&self, e: usize) -> Sym6 {
+        self.elem[e].stress
+    }
     /// Stored hourglass energy ½ k Σ q² (J) of each hexahedron at the last evaluation.
     pub fn hex_hourglass_energy(&self) -> &[f64] {
         &self.hex_hourglass

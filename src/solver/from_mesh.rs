@@ -502,6 +502,28 @@ pub fn mixed_element_index(mesh: &mesh::Mesh) -> Vec<(ElementKind, u32)> {
         .collect()
 }
 
+/// The global solver index (hexahedra, tetrahedra, then quadratic tetrahedra, as
+/// [`solver_structure`]) of every mesher element of `mesh`, in mesher order: the identity
+/// for hex8 and tet4 meshes; for a mixed-order mesh, linear element k of the solver's `tet`
+/// is k and quadratic element j of its `tet10` is (number of linear elements) + j
+/// ([`mixed_element_index`]). Maps the mesher's element sets to solver elements.
+pub fn solver_element_index(mesh: &mesh::Mesh) -> Vec<u32> {
+    let idx = mixed_element_index(mesh);
+    if idx.is_empty() {
+        return (0..mesh.solids.len() as u32).collect();
+    }
+    let linear = idx.iter().filter(|(k, _)| *k == ElementKind::Tet4).count() as u32;
+    idx.iter()
+        .map(|&(kind, i)| {
+            if kind == ElementKind::Tet4 {
+                i
+            } else {
+                linear + i
+            }
+        })
+        .collect()
+}
+
 /// One value per mesher element of a mixed-order mesh from the solver's per-tet4 and
 /// per-tet10 values ([`mixed_element_index`]); errors when the counts differ. Empty value
 /// slices (no mass scaling) give an empty result.
@@ -647,6 +669,12 @@ mod tests {
             mixed_element_index(&fe),
             vec![(ElementKind::Tet10, 0), (ElementKind::Tet4, 0)]
         );
+        // Mesher element 0 (quadratic) is solver element 1, after the one linear element;
+        // the corners of each solver element are those of its mesher element.
+        assert_eq!(solver_element_index(&fe), vec![1, 0]);
+        for (e, &g) in solver_element_index(&fe).iter().enumerate() {
+            assert_eq!(m.solid_corners(g as usize), &fe.solids.nodes(e)[..4]);
+        }
         assert_eq!(input.summary.structures["cerebrum_white_matter"], 2);
         let config = SolverConfig {
             mass_scaling: Some(MassScaling::to_target(1e-5)),
