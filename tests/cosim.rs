@@ -31,6 +31,32 @@ fn run(sim: &mut HeadSimulation, from: usize, n: usize, input: impl Fn(usize) ->
     }
 }
 
+/// Sensors at their default (Nahum) positions that lie in a brain element of the 12 mm
+/// mesh read what the library's sensor set reads from `tracker`; the others were moved (and
+/// logged). Every sensor reads a finite non-zero pressure. Returns the containing elements
+/// of the sensors located at their positions.
+fn library_sensors(
+    sim: &mut HeadSimulation,
+    model: &headmodel::solver::Model,
+    tracker: &InjuryTracker,
+) -> Vec<u32> {
+    let mut located = Vec::new();
+    for (k, name) in headmodel::cosim::variables::SENSOR_NAMES.iter().enumerate() {
+        let pos = vr::SENSOR_POSITION[k].map(|r| sim.get_real(r).unwrap());
+        let p = sim.get_real(vr::SENSOR_PRESSURE[k]).unwrap();
+        assert!(p.is_finite() && p != 0.0, "{name}: {p}");
+        if let Ok(set) = SensorSet::locate(
+            vec![Sensor::new(*name, pos)],
+            model.mesh(),
+            tracker.selection(),
+        ) {
+            assert_eq!(set.pressures(tracker).unwrap()[0], p, "{name}");
+            located.push(set.sensors()[0].element);
+        }
+    }
+    located
+}
+
 fn pulse(k: usize) -> (f64, f64) {
     (-2000.0 * (k as f64 * 0.3).sin().abs(), 0.0)
 }
@@ -93,23 +119,7 @@ fn force_steps_equal_the_library_loop_bit_for_bit() {
     assert_eq!(sim.get_real(vr::PEAK_MPS).unwrap(), sum.max_strain);
     assert_eq!(sim.get_real(vr::CSDM15).unwrap(), sum.csdm[0]);
     assert!(sum.max_strain > 0.0 && sum.samples == 6 * per as u64 / 10);
-    // Sensors at their default (Nahum) positions that lie in a brain element of the 12 mm
-    // mesh read what the library's sensor set reads; the others were moved (and logged).
-    let mut located = 0;
-    for (k, name) in headmodel::cosim::variables::SENSOR_NAMES.iter().enumerate() {
-        let pos = vr::SENSOR_POSITION[k].map(|r| sim.get_real(r).unwrap());
-        let p = sim.get_real(vr::SENSOR_PRESSURE[k]).unwrap();
-        assert!(p.is_finite() && p != 0.0, "{name}: {p}");
-        if let Ok(set) = SensorSet::locate(
-            vec![Sensor::new(*name, pos)],
-            model.mesh(),
-            tracker.selection(),
-        ) {
-            assert_eq!(set.pressures(&tracker).unwrap()[0], p, "{name}");
-            located += 1;
-        }
-    }
-    assert!(located >= 1);
+    assert!(!library_sensors(&mut sim, &model, &tracker).is_empty());
     let s = sim.solver_state().unwrap();
     assert_eq!(s.step, 6 * per as u64);
     assert_eq!(s, &state, "facade and library differ");
@@ -591,21 +601,11 @@ fn quadratic_mesh_steps_equal_the_library_loop() {
         sim.get_real(vr::INJURED_PRESSURE).unwrap(),
         sum.pressure.percent
     );
-    let mut in_quadratic = 0;
-    for (k, name) in headmodel::cosim::variables::SENSOR_NAMES.iter().enumerate() {
-        let pos = vr::SENSOR_POSITION[k].map(|r| sim.get_real(r).unwrap());
-        let p = sim.get_real(vr::SENSOR_PRESSURE[k]).unwrap();
-        assert!(p.is_finite() && p != 0.0, "{name}: {p}");
-        if let Ok(set) = SensorSet::locate(
-            vec![Sensor::new(*name, pos)],
-            model.mesh(),
-            tracker.selection(),
-        ) {
-            assert_eq!(set.pressures(&tracker).unwrap()[0], p, "{name}");
-            in_quadratic += usize::from(set.sensors()[0].element as usize >= nl);
-        }
-    }
-    assert!(in_quadratic >= 1, "no sensor read a quadratic element");
+    let located = library_sensors(&mut sim, &model, &tracker);
+    assert!(
+        located.iter().any(|&e| e as usize >= nl),
+        "no sensor read a quadratic element: {located:?}"
+    );
     assert!(sim.get_real(vr::ENERGY_ERROR).unwrap().abs() < 1e-3);
     // Roll back to 4 steps and rerun the last two: the same state.
     let end = sim.get_fmu_state().unwrap();

@@ -274,6 +274,24 @@ macro_rules! param_real {
     };
 }
 
+macro_rules! param_int {
+    ($name:expr, $vr:expr, $start:expr, $min:expr, $max:expr, $desc:expr) => {
+        Variable {
+            name: $name,
+            vr: $vr,
+            ty: VarType::Integer,
+            causality: Causality::Parameter,
+            variability: Variability::Fixed,
+            initial: Initial::Exact,
+            start: Start::Integer($start),
+            unit: None,
+            min: Some($min),
+            max: Some($max),
+            description: $desc,
+        }
+    };
+}
+
 macro_rules! input_real {
     ($name:expr, $vr:expr, $unit:expr, $desc:expr) => {
         Variable {
@@ -420,32 +438,10 @@ const SENSOR_VARIABLES: [[Variable; 4]; 4] = [
 pub const VARIABLES: &[Variable] = &[
     param_real!("mesh.elementSize", vr::ELEMENT_SIZE, 0.006, "m", Some(5e-4), Some(0.05),
         "Element size h: the hexahedron edge (method 1) or the BCC lattice spacing (method 2) the label volume is meshed at"),
-    Variable {
-        name: "mesh.method",
-        vr: vr::MESH_METHOD,
-        ty: VarType::Integer,
-        causality: Causality::Parameter,
-        variability: Variability::Fixed,
-        initial: Initial::Exact,
-        start: Start::Integer(1),
-        unit: None,
-        min: Some(1.0),
-        max: Some(2.0),
-        description: "Meshing route: 1 = voxel hexahedra (hex8, one element per resampled voxel); 2 = conforming multi-material tetrahedra on a body-centred-cubic lattice of spacing h (tet4, average nodal pressure)",
-    },
-    Variable {
-        name: "mesh.order",
-        vr: vr::MESH_ORDER,
-        ty: VarType::Integer,
-        causality: Causality::Parameter,
-        variability: Variability::Fixed,
-        initial: Initial::Exact,
-        start: Start::Integer(1),
-        unit: None,
-        min: Some(1.0),
-        max: Some(2.0),
-        description: "Element order: 1 = linear (hex8 or tet4); 2 = the paper's hybrid (section 2.2): quadratic tetrahedra (tet10) in the brain, spinal cord, CSF, sinuses, ventricles, venous sinuses and eyes, linear tetrahedra elsewhere, joined by mid-side ties; needs mesh.method = 2",
-    },
+    param_int!("mesh.method", vr::MESH_METHOD, 1, 1.0, 2.0,
+        "Meshing route: 1 = voxel hexahedra (hex8, one element per resampled voxel); 2 = conforming multi-material tetrahedra on a body-centred-cubic lattice of spacing h (tet4, average nodal pressure)"),
+    param_int!("mesh.order", vr::MESH_ORDER, 1, 1.0, 2.0,
+        "Element order: 1 = linear (hex8 or tet4); 2 = the paper's hybrid (section 2.2): quadratic tetrahedra (tet10) in the brain, spinal cord, CSF, sinuses, ventricles, venous sinuses and eyes, linear tetrahedra elsewhere, joined by mid-side ties; needs mesh.method = 2"),
     Variable {
         name: "mesh.mergeBrain",
         vr: vr::MERGE_BRAIN,
@@ -479,19 +475,8 @@ pub const VARIABLES: &[Variable] = &[
         "Reflection factor R on the facing exterior facets"),
     param_real!("solver.massScalingTarget", vr::MASS_SCALING_TARGET, 1e-6, "s", Some(0.0), Some(1e-3),
         "Target time step of selective mass scaling; 0 = no mass scaling (0.9 x stable step)"),
-    Variable {
-        name: "solver.threads",
-        vr: vr::THREADS,
-        ty: VarType::Integer,
-        causality: Causality::Parameter,
-        variability: Variability::Fixed,
-        initial: Initial::Exact,
-        start: Start::Integer(0),
-        unit: None,
-        min: Some(0.0),
-        max: Some(1024.0),
-        description: "Threads of this instance's own pool; 0 = available parallelism (results identical for any count)",
-    },
+    param_int!("solver.threads", vr::THREADS, 0, 0.0, 1024.0,
+        "Threads of this instance's own pool; 0 = available parallelism (results identical for any count)"),
     Variable {
         name: "mesh.labelVolume",
         vr: vr::LABEL_VOLUME,
@@ -511,19 +496,8 @@ pub const VARIABLES: &[Variable] = &[
         "Maximum principal (Green-Lagrange) strain above which a brain element counts as injured (Margulies et al. 1992)"),
     param_real!("injury.vonMisesThreshold", vr::VON_MISES_THRESHOLD, 11e3, "Pa", Some(1.0), Some(1e9),
         "Von Mises stress above which a brain element counts as injured (Kang et al. 1997)"),
-    Variable {
-        name: "injury.sampleInterval",
-        vr: vr::INJURY_SAMPLE_INTERVAL,
-        ty: VarType::Integer,
-        causality: Causality::Parameter,
-        variability: Variability::Fixed,
-        initial: Initial::Exact,
-        start: Start::Integer(10),
-        unit: None,
-        min: Some(1.0),
-        max: Some(1_000_000.0),
-        description: "Solver steps between samples of the injury metrics (at step counts divisible by it)",
-    },
+    param_int!("injury.sampleInterval", vr::INJURY_SAMPLE_INTERVAL, 10, 1.0, 1_000_000.0,
+        "Solver steps between samples of the injury metrics (at step counts divisible by it)"),
     input_real!("impact.force.x", vr::FORCE[0], "N", "Impact force x on the patch, held over the communication step"),
     input_real!("impact.force.y", vr::FORCE[1], "N", "Impact force y on the patch"),
     input_real!("impact.force.z", vr::FORCE[2], "N", "Impact force z on the patch"),
