@@ -92,6 +92,12 @@ def test_validate_fmu_has_no_problems(fmu):
     assert md.coSimulation.canHandleVariableCommunicationStepSize
     names = [v.name for v in md.modelVariables]
     assert "blast.overpressure" in names and "brain.maxPressure" in names
+    # The fixed integer parameters of the meshing route and the element order, as fmpy reads them.
+    by_name = {v.name: v for v in md.modelVariables}
+    for name, start in [("mesh.method", "1"), ("mesh.order", "1")]:
+        v = by_name[name]
+        assert (v.type, v.causality, v.variability) == ("Integer", "parameter", "fixed"), name
+        assert (v.start, v.min, v.max) == (start, "1", "2"), (name, v.start, v.min, v.max)
     # The packaged XML is the committed one (which the Rust tests check against the table).
     with zipfile.ZipFile(fmu) as z:
         packaged = z.read("modelDescription.xml").decode()
