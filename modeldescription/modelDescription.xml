@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{4a2995d8-6bd1-d680-689b-8589df521a3f}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{a63b8a3e-ceab-3391-7b69-c2520dee55a4}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="HeadModel" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
@@ -46,7 +46,7 @@
       <Integer min="1" max="2" start="1"/>
     </ScalarVariable>
     <!-- index 3 -->
-    <ScalarVariable name="mesh.order" valueReference="24" description="Element order: 1 = linear (hex8 or tet4); 2 = the paper&apos;s hybrid (section 2.2): quadratic tetrahedra (tet10) in the brain, spinal cord, CSF, sinuses, ventricles, venous sinuses and eyes, linear tetrahedra elsewhere, joined by mid-side ties; needs mesh.method = 2" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="mesh.order" valueReference="24" description="Element order: 1 = linear (hex8 or tet4); 2 = the paper&apos;s hybrid (section 2.2): quadratic tetrahedra (tet10) in the brain, spinal cord, CSF, ventricles, venous sinuses and eyes, linear tetrahedra elsewhere (the air sinuses too: a gas has no shear stiffness), joined by mid-side ties; needs mesh.method = 2" causality="parameter" variability="fixed" initial="exact">
       <Integer min="1" max="2" start="1"/>
     </ScalarVariable>
     <!-- index 4 -->

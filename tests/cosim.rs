@@ -457,7 +457,14 @@ fn quadratic_mesh_steps_equal_the_library_loop() {
     let (labels, compartments) = headmodel::anatomy::default_head().unwrap();
     let mut options = MeshOptions::with_element_size(H);
     options.method = MeshMethod::Tet;
-    options.quadratic = vec!["paper".into()];
+    let library = headmodel::material::MaterialLibrary::default();
+    options.quadratic = headmodel::cosim::quadratic_structures(&library);
+    // The paper's set less the air sinuses (a gas).
+    assert_eq!(
+        options.quadratic.len(),
+        headmodel::mesh::PAPER_QUADRATIC_STRUCTURES.len() - 2
+    );
+    assert!(!options.quadratic.iter().any(|k| k.ends_with("_sinus")));
     let (mesh, _) = build_mesh(&labels, Some(&compartments), &table, &options).unwrap();
     let headmodel::mesh::Solids::Tet10(mixed) = &mesh.solids else {
         panic!("not a mixed mesh")
@@ -633,6 +640,6 @@ fn quadratic_order_needs_tetrahedra() {
         let e = sim.set_integers(&[(vr::MESH_ORDER, bad)]).unwrap_err();
         assert!(e.to_string().contains("mesh.order"), "{e}");
     }
-    assert!(headmodel::cosim::mesh_order(1, 1).unwrap().is_empty());
-    assert_eq!(headmodel::cosim::mesh_order(2, 2).unwrap(), vec!["paper"]);
+    assert!(!headmodel::cosim::mesh_order(1, 1).unwrap());
+    assert!(headmodel::cosim::mesh_order(2, 2).unwrap());
 }

@@ -780,3 +780,80 @@ fn quadratic_facets_load_their_mid_edge_nodes() {
         "mid nodes in the patch"
     );
 }
+
+/// A confined fluid column under gravity, quadratic tetrahedra only: a 10 × 40 × 10 mm
+/// block on rollers (u_x = 0 on the x faces, u_z = 0 on the z faces, u_y = 0 at the
+/// bottom) under a body force −m_I a on every node (a ramped over 2 ms, then held). The
+/// static answer is hydrostatic, p = ρ a (L − y); the element pressures −tr σ/3, averaged
+/// over 3–4 ms (the column rings about it), fit a slope within 1 % of −ρa and each is
+/// within 2 % of ρ a L of the exact value at its centroid, for a near-incompressible
+/// neo-Hookean (K/G = 2190) and for the brain (Ogden-2 + Prony-3, K/G ≈ 26 000 at rest).
+#[test]
+fn confined_fluid_column_carries_the_hydrostatic_gradient() {
+    let size = [0.01, 0.04, 0.01];
+    let n = [2, 8, 2];
+    let x = block::nodes(n, size);
+    let m = block::tet4_to_mixed(&x, &block::tetrahedra(n), |_| true);
+    let on = |p: [f64; 3], k: usize| p[k].abs() < 1e-12 || (p[k] - size[k]).abs() < 1e-12;
+    let sel = |f: &dyn Fn([f64; 3]) -> bool| -> Vec<u32> {
+        (0..m.nodes.len() as u32)
+            .filter(|&i| f(m.nodes[i as usize]))
+            .collect()
+    };
+    let roller = |nodes: Vec<u32>, k: usize| VelocityConstraint {
+        nodes,
+        dofs: std::array::from_fn(|c| c == k),
+        velocity: [0.0; 3],
+    };
+    let (rho, a, ramp) = (1040.0, 1000.0, 2e-3);
+    for (name, mat) in [
+        ("neo-Hookean", neo(5e5, 2.0 / 2.19e9, rho).1),
+        ("brain", brain()),
+    ] {
+        let config = SolverConfig {
+            constraints: vec![
+                roller(sel(&|p| on(p, 0)), 0),
+                roller(sel(&|p| on(p, 2)), 2),
+                roller(sel(&|p| p[1].abs() < 1e-12), 1),
+            ],
+            bulk_viscosity: Some(Default::default()),
+            ..SolverConfig::default()
+        };
+        let model = Model::new(solver_mesh(&m, 0), vec![mat], config).unwrap();
+        let mass = model.mass().to_vec();
+        let mut state = model.initial_state();
+        let mut scratch = model.scratch();
+        let ne = model.mesh().solid_count();
+        let (mut sum, mut count) = (vec![0.0; ne], 0);
+        while state.time() < 4e-3 {
+            model
+                .run(&mut state, &mut scratch, 1, |t, f| {
+                    let g = a * (t / ramp).min(1.0);
+                    for (fi, mi) in f.iter_mut().zip(&mass) {
+                        fi[1] -= mi * g;
+                    }
+                })
+                .unwrap();
+            if state.time() > 3e-3 {
+                for (e, s) in sum.iter_mut().enumerate() {
+                    let sigma = scratch.solid_stress(e);
+                    *s -= (sigma[0] + sigma[1] + sigma[2]) / 3.0;
+                }
+                count += 1;
+            }
+        }
+        let scale = rho * a * size[1];
+        let (mut sy, mut sp, mut syy, mut syp, mut worst) = (0.0, 0.0, 0.0, 0.0, 0.0f64);
+        for (e, s) in sum.iter().enumerate() {
+            let y = model.mesh().solid_centroid(e)[1];
+            let p = s / count as f64;
+            worst = worst.max((p - rho * a * (size[1] - y)).abs() / scale);
+            (sy, sp, syy, syp) = (sy + y, sp + p, syy + y * y, syp + y * p);
+        }
+        let k = ne as f64;
+        let slope = (k * syp - sy * sp) / (k * syy - sy * sy) / (-rho * a);
+        eprintln!("{name}: slope / (−ρa) = {slope:.4}, worst error {worst:.4} ρaL");
+        assert!((slope - 1.0).abs() < 0.01, "{name}: slope {slope}");
+        assert!(worst < 0.02, "{name}: worst {worst}");
+    }
+}

@@ -7,7 +7,8 @@
 //! by the route of `mesh.method` ([`mesh_method`]: 1 voxel hex8, 2 conforming BCC tet4,
 //! whose pressure is the solver's average nodal pressure) and the element order of
 //! `mesh.order` ([`mesh_order`]: 1 linear, 2 the paper's hybrid with quadratic tetrahedra
-//! in the brain, CSF, sinuses and eyes, tied to the linear rest), converted with the material
+//! in the brain, CSF, ventricles, veins and eyes, tied to the linear rest; the air sinuses
+//! stay linear, [`quadratic_structures`]), converted with the material
 //! library, and the solver model is built with selective mass
 //! scaling to the target step (unless 0), in the instance's own rayon pool. Meshing at exit
 //! (not at enter) lets every parameter be set in initialisation mode too.
@@ -94,8 +95,8 @@ pub struct Parameters {
     /// average nodal pressure), as [`MeshMethod::Hex`] and [`MeshMethod::Tet`].
     pub mesh_method: i32,
     /// Element order: 1 = linear (hex8 or tet4); 2 = the paper's hybrid, quadratic
-    /// tetrahedra (tet10) in [`crate::mesh::PAPER_QUADRATIC_STRUCTURES`] and linear ones
-    /// elsewhere, joined by mid-side ties (needs `mesh_method` 2), as [`mesh_order`].
+    /// tetrahedra (tet10) in [`quadratic_structures`] and linear ones elsewhere, joined by
+    /// mid-side ties (needs `mesh_method` 2), as [`mesh_order`].
     pub mesh_order: i32,
     /// Merge grey into white matter.
     pub merge_brain: bool,
@@ -406,15 +407,14 @@ pub fn mesh_method(code: i32) -> Result<MeshMethod, CosimError> {
     }
 }
 
-/// The structures meshed with quadratic tetrahedra for the `mesh.order` parameter with
-/// `mesh.method` = `method`: 1 → none (linear elements); 2 → the paper's hybrid (§2.2:
-/// brain, spinal cord, CSF, sinuses, ventricles, venous sinuses and eyes quadratic,
-/// [`crate::mesh::PAPER_QUADRATIC_STRUCTURES`]), which needs `mesh.method` = 2 (the voxel
-/// hexahedra have no quadratic form); anything else is an error naming the parameter.
-pub fn mesh_order(order: i32, method: i32) -> Result<Vec<String>, CosimError> {
+/// Whether the `mesh.order` parameter asks for quadratic tetrahedra, with `mesh.method` =
+/// `method`: 1 → linear elements (false); 2 → the paper's hybrid (true,
+/// [`quadratic_structures`]), which needs `mesh.method` = 2 (the voxel hexahedra have no
+/// quadratic form); anything else is an error naming the parameter.
+pub fn mesh_order(order: i32, method: i32) -> Result<bool, CosimError> {
     match (order, method) {
-        (1, _) => Ok(Vec::new()),
-        (2, 2) => Ok(vec![crate::mesh::QUADRATIC_PAPER.to_string()]),
+        (1, _) => Ok(false),
+        (2, 2) => Ok(true),
         (2, _) => Err(CosimError::InvalidValue {
             name: "mesh.order".into(),
             value: order.to_string(),
@@ -426,10 +426,33 @@ pub fn mesh_order(order: i32, method: i32) -> Result<Vec<String>, CosimError> {
             name: "mesh.order".into(),
             value: order.to_string(),
             reason: "must be 1 (linear elements) or 2 (the paper's hybrid: quadratic \
-                     tetrahedra in the brain, CSF, sinuses and eyes)"
+                     tetrahedra in the brain, CSF, ventricles, veins and eyes)"
                 .into(),
         }),
     }
+}
+
+/// The structures `mesh.order` = 2 meshes with quadratic tetrahedra: the paper's §2.2 set
+/// ([`crate::mesh::PAPER_QUADRATIC_STRUCTURES`]: brain, spinal cord, CSF, ventricles,
+/// veins, eyes and the air sinuses) less the structures whose material in `library` is a
+/// gas, and less keys the library does not map. Why not the air sinuses: a gas has no shear
+/// stiffness, and a quadratic tetrahedron with one volume constraint (P2/P0,
+/// [`crate::solver::tet10`]) then has 29 zero-energy modes of its 30 freedoms; a gas-filled
+/// region of them is a mechanism (on the default head at 8 mm under the Nahum impactor the
+/// frontal sinus inverts at 1.8 ms), whereas linear tetrahedra with nodal pressure have
+/// more volume constraints than freedoms there and stay stable.
+pub fn quadratic_structures(library: &MaterialLibrary) -> Vec<String> {
+    crate::mesh::PAPER_QUADRATIC_STRUCTURES
+        .iter()
+        .filter(|k| {
+            matches!(
+                library.material_for_structure(k),
+                Ok((_, crate::material::Material::Solid(s)))
+                    if !matches!(s, crate::material::Solid::IdealGas(_))
+            )
+        })
+        .map(|k| k.to_string())
+        .collect()
 }
 
 fn read_resource_labels(path: &Path) -> Result<LabelVolume, CosimError> {
@@ -637,7 +660,9 @@ impl HeadSimulation {
             .map_err(|e| CosimError::Setup(format!("thread pool of {threads} threads: {e}")))?;
         let mut options = MeshOptions::with_element_size(p.element_size);
         options.method = mesh_method(p.mesh_method)?;
-        options.quadratic = mesh_order(p.mesh_order, p.mesh_method)?;
+        if mesh_order(p.mesh_order, p.mesh_method)? {
+            options.quadratic = quadratic_structures(&library);
+        }
         if p.merge_brain {
             options.merges = vec![
                 Merge {

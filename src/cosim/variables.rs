@@ -441,7 +441,7 @@ pub const VARIABLES: &[Variable] = &[
     param_int!("mesh.method", vr::MESH_METHOD, 1, 1.0, 2.0,
         "Meshing route: 1 = voxel hexahedra (hex8, one element per resampled voxel); 2 = conforming multi-material tetrahedra on a body-centred-cubic lattice of spacing h (tet4, average nodal pressure)"),
     param_int!("mesh.order", vr::MESH_ORDER, 1, 1.0, 2.0,
-        "Element order: 1 = linear (hex8 or tet4); 2 = the paper's hybrid (section 2.2): quadratic tetrahedra (tet10) in the brain, spinal cord, CSF, sinuses, ventricles, venous sinuses and eyes, linear tetrahedra elsewhere, joined by mid-side ties; needs mesh.method = 2"),
+        "Element order: 1 = linear (hex8 or tet4); 2 = the paper's hybrid (section 2.2): quadratic tetrahedra (tet10) in the brain, spinal cord, CSF, ventricles, venous sinuses and eyes, linear tetrahedra elsewhere (the air sinuses too: a gas has no shear stiffness), joined by mid-side ties; needs mesh.method = 2"),
     Variable {
         name: "mesh.mergeBrain",
         vr: vr::MERGE_BRAIN,
