@@ -5,7 +5,7 @@ use std::path::PathBuf;
 use super::config::{default_mass_scaling_dt, LoadSpec, ScenarioConfig, NAHUM_DIRECTION};
 use super::run::{run, RunOptions, RunSummary};
 use super::ScenarioError;
-use crate::mesh::cli::{parse_length, MethodArg};
+use crate::mesh::cli::{parse_length, parse_quadratic, MethodArg};
 use crate::mesh::MeshMethod;
 
 /// Which case to run.
@@ -68,6 +68,11 @@ pub struct CommonArgs {
     /// Meshing method: voxel hexahedra or conforming tetrahedra.
     #[arg(long, value_enum)]
     pub method: Option<MethodArg>,
+    /// Quadratic tetrahedra (tet10) for "all" structures, the "paper"'s set (brain, CSF,
+    /// eyes, …, §2.2) or comma-separated structure keys; implies `--method tet` unless a
+    /// method is given. Replaces `mesh.quadratic` of a configuration file.
+    #[arg(long)]
+    pub quadratic: Option<String>,
     /// Simulated time with unit ("20ms").
     #[arg(long)]
     pub end_time: Option<String>,
@@ -200,6 +205,13 @@ pub fn config_from_args(case: &CaseArg) -> Result<(ScenarioConfig, CommonArgs), 
             MethodArg::Tet => MeshMethod::Tet,
         };
     }
+    if let Some(q) = &common.quadratic {
+        cfg.mesh.quadratic = parse_quadratic(q)?;
+        if common.method.is_none() {
+            // Quadratic elements are made on the tet route.
+            cfg.mesh.method = MeshMethod::Tet;
+        }
+    }
     if let Some(t) = &common.end_time {
         cfg.end_time = parse_time(t, "--end-time")?;
     }
@@ -263,5 +275,32 @@ mod tests {
             .to_string()
             .contains("--end-time"));
         assert!(parse_time("abc", "x").is_err());
+    }
+
+    fn nahum_with(args: &[&str]) -> Result<ScenarioConfig, ScenarioError> {
+        use clap::Parser;
+        #[derive(clap::Parser)]
+        struct Cli {
+            #[command(subcommand)]
+            case: CaseArg,
+        }
+        let cli = Cli::try_parse_from(["x", "nahum"].iter().chain(args))
+            .map_err(|e| ScenarioError::Internal(e.to_string()))?;
+        config_from_args(&cli.case).map(|(c, _)| c)
+    }
+
+    #[test]
+    fn quadratic_flag_sets_the_tet_route() {
+        let c = nahum_with(&["--quadratic", "paper"]).unwrap();
+        assert_eq!(c.mesh.quadratic, ["paper"]);
+        assert_eq!(c.mesh.method, MeshMethod::Tet);
+        let c = nahum_with(&["--quadratic", "eyes, csf"]).unwrap();
+        assert_eq!(c.mesh.quadratic, ["eyes", "csf"]);
+        // An explicit hex route is kept, and refused with the option named.
+        let e = nahum_with(&["--quadratic", "all", "--method", "hex"])
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("quadratic"), "{e}");
+        assert!(nahum_with(&[]).unwrap().mesh.quadratic.is_empty());
     }
 }

@@ -307,7 +307,8 @@ impl ScenarioConfig {
 
     /// Checks every value that can be checked before meshing: times and intervals > 0,
     /// thresholds > 0, directions non-zero, impactor and pad parameters, sensor names unique
-    /// and positions finite, at least one load, the mesh options.
+    /// and positions finite, at least one load, the mesh options (quadratic tetrahedra,
+    /// `mesh.quadratic`, need the tet route).
     pub fn validate(&self) -> Result<(), ScenarioError> {
         positive("end time", self.end_time, "s")?;
         positive("output interval", self.output.interval, "s")?;
@@ -326,19 +327,6 @@ impl ScenarioConfig {
                 name: "mesh".into(),
                 reason: e.to_string(),
             })?;
-        if !self.mesh.quadratic.is_empty() {
-            // The solver and the injury tracker run mixed tet4/tet10 meshes, but the
-            // sensors, the VTU series and the plots read hex8/tet4 elements only.
-            return Err(ScenarioError::InvalidOption {
-                name: "mesh.quadratic".into(),
-                reason: format!(
-                    "{:?}: quadratic tetrahedra are not supported by the scenario runner yet \
-                     (the sensors and the VTU series read linear elements); mesh them with \
-                     `headmodel mesh --quadratic` or run them from the library",
-                    self.mesh.quadratic
-                ),
-            });
-        }
         if self.loads.is_empty() {
             return Err(ScenarioError::InvalidOption {
                 name: "loads".into(),
@@ -518,14 +506,14 @@ mod tests {
             },
         ]);
         assert!(c.validate().unwrap_err().to_string().contains("used twice"));
+        // Quadratic tetrahedra run (on the tet route); on the hex route they are refused
+        // by the mesh options, named.
         let mut c = ScenarioConfig::nahum(6e-3);
-        c.mesh.method = crate::mesh::MeshMethod::Tet;
         c.mesh.quadratic = vec!["paper".into()];
         let e = c.validate().unwrap_err().to_string();
-        assert!(
-            e.contains("mesh.quadratic") && e.contains("not supported"),
-            "{e}"
-        );
+        assert!(e.contains("mesh") && e.contains("quadratic"), "{e}");
+        c.mesh.method = crate::mesh::MeshMethod::Tet;
+        c.validate().unwrap();
         let text = serde_json::to_string(&ScenarioConfig::nahum(6e-3))
             .unwrap()
             .replace("\"end_time\"", "\"end_tme\"");

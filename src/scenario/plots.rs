@@ -179,8 +179,9 @@ pub type MapClass = u8;
 
 /// Rasterises the cut of the (reference) solver mesh by `cut` at `pixel` m per pixel:
 /// returns (width, height, per-pixel element index or `u32::MAX`). A pixel takes the
-/// element containing its centre on the plane (hexahedra: their axis-aligned box, exact for
-/// voxel meshes; tetrahedra: barycentric test).
+/// element containing its centre on the plane, by its index in the solver's global order
+/// (hexahedra: their axis-aligned box, exact for voxel meshes; tetrahedra, linear then
+/// quadratic by their corners: barycentric test).
 pub fn rasterise_cut(mesh: &Mesh, cut: Cut, pixel: f64) -> (usize, usize, Vec<u32>) {
     let proj: Vec<(f64, f64, f64)> = mesh.nodes.iter().map(|&p| cut.project(p)).collect();
     let (mut u0, mut u1, mut v0, mut v1) = (
@@ -238,7 +239,14 @@ pub fn rasterise_cut(mesh: &Mesh, cut: Cut, pixel: f64) -> (usize, usize, Vec<u3
         visit(e, hx, &|_, _| true);
     }
     let nh = mesh.hex.len();
-    for (e, t) in mesh.tet.iter().enumerate() {
+    // Linear tetrahedra, then the quadratic ones by their corners (straight-sided in the
+    // reference configuration, so the corner tetrahedron is the element).
+    let corners = mesh
+        .tet
+        .iter()
+        .copied()
+        .chain(mesh.tet10.iter().map(|q| [q[0], q[1], q[2], q[3]]));
+    for (e, t) in corners.enumerate() {
         // Tetrahedron ∩ plane, tested by barycentric coordinates of the pixel's plane point.
         let q: Vec<[f64; 3]> = t
             .iter()
@@ -249,7 +257,7 @@ pub fn rasterise_cut(mesh: &Mesh, cut: Cut, pixel: f64) -> (usize, usize, Vec<u3
             })
             .collect();
         let inside = |px: f64, py: f64| point_in_tet(&q, [px, py, 0.0]);
-        visit(nh + e, t, &inside);
+        visit(nh + e, &t, &inside);
     }
     (w, h, img)
 }

@@ -189,7 +189,7 @@ pub(crate) fn figures(
     )?;
     files.push(p);
     // Injury maps (cumulative), sagittal through the mid-plane, axial through the brain.
-    let nel = case.model.mesh().hex.len() + case.model.mesh().tet.len();
+    let nel = case.model.mesh().solid_count();
     let sel = case.tracker.selection().elements();
     let classes: Vec<Vec<MapClass>> = Criterion::ALL
         .iter()
@@ -219,12 +219,9 @@ pub(crate) fn figures(
 /// Volume-weighted centre (x, z) of the brain selection, m.
 fn brain_centre(case: &Case) -> (f64, f64) {
     let m = case.model.mesh();
-    let nh = m.hex.len();
     let (mut sx, mut sz, mut n) = (0.0, 0.0, 0.0);
     for &e in case.tracker.selection().elements() {
-        let e = e as usize;
-        let nodes: &[u32] = if e < nh { &m.hex[e] } else { &m.tet[e - nh] };
-        for &k in nodes {
+        for &k in m.solid_corners(e as usize) {
             sx += m.nodes[k as usize][0];
             sz += m.nodes[k as usize][2];
             n += 1.0;

@@ -24,16 +24,18 @@ use super::ScenarioError;
 use crate::anatomy::{default_head, StructureTable};
 use crate::image::{read_labels, LabelVolume};
 use crate::injury::kinematics::{hic, STANDARD_GRAVITY};
-use crate::injury::kinematics::{SkullKinematics, SkullSample};
+use crate::injury::kinematics::{SkullKinematics, SkullSample, SKULL_KEYS};
 use crate::injury::sensors::{default_sensors, Sensor, SensorSet};
 use crate::injury::{
     Criterion, Field, InjurySummary, InjuryTracker, Selection, Thresholds, TrackerOptions,
 };
 use crate::material::MaterialLibrary;
-use crate::mesh::{build_mesh, Mesh as FeMesh};
+use crate::mesh::{build_mesh, Mesh as FeMesh, Solids};
 use crate::solver::contact::{impact_site, Impactor, ImpactorFace, PadLaw};
-use crate::solver::loads::{ForceHistory, ForcePatch, IncidentWave, PressureHistory};
-use crate::solver::{from_mesh, MassScaling, Model, SolverConfig, SolverState};
+use crate::solver::loads::{
+    facet_midsides, ForceHistory, ForcePatch, IncidentWave, PressureHistory,
+};
+use crate::solver::{from_mesh, solver_structure, MassScaling, Model, SolverConfig, SolverState};
 
 /// How to run: where to write, and whether to show progress.
 #[derive(Clone, Debug)]
@@ -66,6 +68,15 @@ pub struct Case {
     pub table: StructureTable,
     /// The finite-element mesh (sets, surfaces, structure per element).
     pub mesh: FeMesh,
+    /// Structure id of every solver solid element in the solver's order (hexahedra,
+    /// tetrahedra, quadratic tetrahedra: [`solver_structure`]); the order of the tracker's
+    /// selection, the kinematics, the VTU cell data and the failure messages. Equal to
+    /// `mesh.structure` unless the mesh is of mixed order.
+    pub solver_structure: Vec<u8>,
+    /// Mid-edge nodes of each exterior facet of a mixed-order mesh (`facet_midsides` of
+    /// `mesh.exterior`; `None` for a facet of a linear element; empty for a linear mesh):
+    /// a quadratic facet's loads and contact go to these nodes.
+    pub exterior_midsides: Vec<Option<[u32; 3]>>,
     /// Mesh quality and fidelity lines for the report.
     pub mesh_report: Vec<String>,
     /// Material key of each solver material.
@@ -147,10 +158,20 @@ impl Case {
         let (labels, compartments) = load_head(&config.head)?;
         let (mesh, report) = build_mesh(&labels, compartments.as_ref(), &table, &config.mesh)?;
         let input = from_mesh(&mesh, &library, &table)?;
+        let kind = match &mesh.solids {
+            Solids::Tet10(mixed) => {
+                let nq = mixed.midside.iter().filter(|m| m.is_some()).count();
+                format!(
+                    "mixed tet4/tet10 ({} tet4, {nq} tet10)",
+                    mixed.corners.len() - nq
+                )
+            }
+            s => s.kind().to_string(),
+        };
         let mut mesh_report = vec![format!(
             "{} {} elements, {} nodes, {} exterior facets, {} membrane shells ({} simulated, {} skipped)",
             mesh.solids.len(),
-            mesh.solids.kind(),
+            kind,
             mesh.nodes.len(),
             mesh.exterior.len(),
             mesh.shells.len(),
@@ -175,6 +196,11 @@ impl Case {
         let mass_vec = probe.mass().to_vec();
         drop(probe);
         let mass: f64 = mass_vec.iter().sum();
+        // A quadratic exterior facet carries its loads and contact on its mid-edge nodes.
+        let midsides = match &mesh.solids {
+            Solids::Tet10(mixed) => facet_midsides(&mesh.exterior, mixed)?,
+            _ => Vec::new(),
+        };
         let site_for =
             |dir: [f64; 3], given: Option<[f64; 3]>| -> Result<[f64; 3], ScenarioError> {
                 match given {
@@ -216,8 +242,8 @@ impl Case {
                         exponent: p.exponent,
                         damping: p.damping,
                     });
-                    let (face, position) = place_face(&mesh, d, s, *sphere_radius);
-                    let imp = Impactor::new(
+                    let (face, position) = place_face(&mesh, &midsides, d, s, *sphere_radius);
+                    let imp = Impactor::new_quadratic(
                         *m,
                         position,
                         d.map(|c| c * speed),
@@ -225,6 +251,7 @@ impl Case {
                         pad,
                         &mesh.nodes,
                         &mesh.exterior,
+                        &midsides,
                     )?;
                     solver.impactor = Some(imp);
                     impact_site_pt = Some(s);
@@ -253,9 +280,10 @@ impl Case {
                             ))
                         }
                     };
-                    patches.push(ForcePatch::new(
+                    patches.push(ForcePatch::new_quadratic(
                         &mesh.nodes,
                         &mesh.exterior,
+                        &midsides,
                         s,
                         *radius,
                         history,
@@ -276,8 +304,9 @@ impl Case {
                     // the wave reaches the head at t = 0.
                     let first = upstream_point(&mesh, d);
                     let history = PressureHistory::friedlander(*peak, *duration, *decay)?;
-                    waves.push(IncidentWave::new(
+                    waves.push(IncidentWave::new_quadratic(
                         &mesh.exterior,
+                        &midsides,
                         &mesh.nodes,
                         history,
                         first,
@@ -296,7 +325,9 @@ impl Case {
                     .map(|w| format!("mass scaling warning: {w}")),
             );
         }
-        let selection = Selection::by_structure(&mesh.structure, &table, &brain_keys)?;
+        // Selections and kinematics index solver elements: structure in solver order.
+        let sstruct = solver_structure(&mesh);
+        let selection = Selection::by_structure(&sstruct, &table, &brain_keys)?;
         let options = TrackerOptions {
             thresholds: Thresholds::new(
                 config.thresholds.pressure,
@@ -311,11 +342,13 @@ impl Case {
         };
         let sensors = SensorSet::locate(sensor_specs, model.mesh(), &selection)?;
         let tracker = InjuryTracker::new(&model, selection, options)?;
-        let kinematics = SkullKinematics::skull(&model, &mesh.structure, &table)?;
+        let kinematics = skull_kinematics(&model, &sstruct, &table)?;
         Ok(Self {
             config: config.clone(),
             table,
             mesh,
+            solver_structure: sstruct,
+            exterior_midsides: midsides,
             mesh_report,
             material_keys,
             model,
@@ -330,6 +363,48 @@ impl Case {
             mass,
         })
     }
+}
+
+/// The skull's centre-of-mass probe ([`SKULL_KEYS`]) over every node of the skull's solver
+/// elements (`structure` in solver order): the 8 of a hexahedron, the 4 of a tetrahedron,
+/// all 10 of a quadratic tetrahedron (its mid-edge nodes carry 8/9 of its lumped mass).
+fn skull_kinematics(
+    model: &Model,
+    structure: &[u8],
+    table: &StructureTable,
+) -> Result<SkullKinematics, ScenarioError> {
+    let mesh = model.mesh();
+    if structure.len() != mesh.solid_count() {
+        return Err(ScenarioError::Internal(format!(
+            "{} structure ids for {} solver elements",
+            structure.len(),
+            mesh.solid_count()
+        )));
+    }
+    let sel = Selection::by_structure(structure, table, &SKULL_KEYS)?;
+    let linear = mesh.hex.len() + mesh.tet.len();
+    let mut nodes = Vec::new();
+    for &e in sel.elements() {
+        let e = e as usize;
+        if e < linear {
+            nodes.extend_from_slice(mesh.solid_corners(e));
+        } else {
+            nodes.extend_from_slice(&mesh.tet10[e - linear]);
+        }
+    }
+    Ok(SkullKinematics::new(model, nodes)?)
+}
+
+/// The nodes that can touch the impactor: every exterior facet's corners and, on a
+/// quadratic facet, its mid-edge nodes.
+fn surface_nodes<'a>(
+    mesh: &'a FeMesh,
+    midsides: &'a [Option<[u32; 3]>],
+) -> impl Iterator<Item = u32> + 'a {
+    mesh.exterior
+        .iter()
+        .flat_map(|f| f.nodes.iter().copied())
+        .chain(midsides.iter().flatten().flat_map(|m| m.iter().copied()))
 }
 
 /// The most upstream exterior node along `d` (minimum x · d).
@@ -350,9 +425,10 @@ fn upstream_point(mesh: &FeMesh, d: [f64; 3]) -> [f64; 3] {
 /// The impactor's face placed so that it just touches the head and nothing penetrates it:
 /// a flat face normal to `d` through the most protruding exterior node along −d, or a
 /// sphere of radius `r` on the line through the site along `d`, backed off until no
-/// exterior node is inside it.
+/// exterior node (mid-edge nodes of quadratic facets included) is inside it.
 fn place_face(
     mesh: &FeMesh,
+    midsides: &[Option<[u32; 3]>],
     d: [f64; 3],
     site: [f64; 3],
     r: Option<f64>,
@@ -361,11 +437,8 @@ fn place_face(
     match r {
         None => {
             // Plane point: the site moved back along −d to the most protruding node.
-            let smin = mesh
-                .exterior
-                .iter()
-                .flat_map(|f| f.nodes.iter())
-                .map(|&n| dot(mesh.nodes[n as usize], d))
+            let smin = surface_nodes(mesh, midsides)
+                .map(|n| dot(mesh.nodes[n as usize], d))
                 .fold(f64::INFINITY, f64::min);
             let back = dot(site, d) - smin;
             (
@@ -380,11 +453,8 @@ fn place_face(
         Some(r) => {
             let mut c = [site[0] - r * d[0], site[1] - r * d[1], site[2] - r * d[2]];
             for _ in 0..100 {
-                let g = mesh
-                    .exterior
-                    .iter()
-                    .flat_map(|f| f.nodes.iter())
-                    .map(|&n| r - dist(mesh.nodes[n as usize], c))
+                let g = surface_nodes(mesh, midsides)
+                    .map(|n| r - dist(mesh.nodes[n as usize], c))
                     .fold(f64::NEG_INFINITY, f64::max);
                 if g <= 1e-12 {
                     break;
@@ -631,7 +701,7 @@ fn run_in_pool(
     let mut h = open_histories(dir, &names)?;
     let mut series = vtu_steps.map(|_| super::series::VtuSeries::new(dir, &config.name));
     let mut scratch = case.model.scratch();
-    let nel = case.model.mesh().hex.len() + case.model.mesh().tet.len();
+    let nel = case.model.mesh().solid_count();
     let brain_flag: Vec<u8> = {
         let mut f = vec![0u8; nel];
         for &e in case.tracker.selection().elements() {
@@ -639,7 +709,7 @@ fn run_in_pool(
         }
         f
     };
-    let structure: Vec<u8> = case.mesh.structure.clone();
+    let structure: Vec<u8> = case.solver_structure.clone();
     let imp_v0 = case.state.impactor.map(|s| s.velocity);
     let imp_mass = case.model.config().impactor.as_ref().map(|i| i.mass());
     let dir_imp = case.impact_direction.unwrap_or([0.0, 0.0, 0.0]);
@@ -956,25 +1026,39 @@ fn run_in_pool(
     Ok(summary)
 }
 
-/// The solver's message, with the structure of the element it names.
+/// The solver's message, with the structure of the element it names: a solid element's
+/// index within its kind is turned into the solver's global order (hexahedra, tetrahedra,
+/// quadratic tetrahedra) and looked up in [`Case::solver_structure`]; a membrane shell's
+/// structure is its own.
 fn describe_failure(case: &Case, e: &crate::solver::SolverError) -> String {
     use crate::solver::{ElementKind, SolverError};
-    let element = match e {
+    let m = case.model.mesh();
+    let key_of = |id: u8| {
+        case.table
+            .by_id(id)
+            .map_or_else(|| format!("id {id}"), |s| s.key.clone())
+    };
+    let key = match e {
         SolverError::InvertedElement { kind, element, .. }
-        | SolverError::NonFiniteElement { kind, element, .. } => Some(match kind {
-            ElementKind::Hex8 => *element,
-            _ => case.model.mesh().hex.len() + *element,
-        }),
+        | SolverError::NonFiniteElement { kind, element, .. } => match kind {
+            ElementKind::Hex8 => case.solver_structure.get(*element).map(|&id| key_of(id)),
+            ElementKind::Tet4 => case
+                .solver_structure
+                .get(m.hex.len() + *element)
+                .map(|&id| key_of(id)),
+            ElementKind::Tet10 => case
+                .solver_structure
+                .get(m.hex.len() + m.tet.len() + *element)
+                .map(|&id| key_of(id)),
+            ElementKind::MembraneTri3 | ElementKind::MembraneQuad4 => {
+                let mem = case.model.membranes();
+                (*element < mem.shells.len()).then(|| mem.structure_key(*element).to_string())
+            }
+        },
         _ => None,
     };
-    match element.and_then(|g| case.mesh.structure.get(g)) {
-        Some(&id) => {
-            let key = case
-                .table
-                .by_id(id)
-                .map_or_else(|| format!("id {id}"), |s| s.key.clone());
-            format!("{e} (structure {key})")
-        }
+    match key {
+        Some(key) => format!("{e} (structure {key})"),
         None => e.to_string(),
     }
 }

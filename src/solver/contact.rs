@@ -23,7 +23,15 @@
 //!
 //! **Tributary area.** Node I carries the area vector S_I = Σ_{facets ∋ I} A_f ν_f / n_f
 //! (n_f = 4 nodes of a quad facet, 3 of a triangle)
-//! (m², ν_f the outward unit normal, reference geometry), and the pad presses on its area
+//! (m², ν_f the outward unit normal, reference geometry); on a mixed tet4/tet10 mesh
+//! ([`Impactor::new_quadratic`]) a facet of a quadratic element gives its A_f ν_f in thirds
+//! to its three mid-edge nodes and nothing to its corners, the consistent nodal load of a
+//! uniform pressure on a straight 6-node triangle (∫ N_c dA = 0 at a corner, A/3 at a
+//! mid-edge node; see `loads`), so that a pad pressing uniformly on a quadratic facet
+//! loads its nodes as the pressure would, and a corner (lumped mass 1/36 of the element's,
+//! against 4/27 for a mid-edge node) is not made a stiff contact spring. The candidates
+//! are the nodes that carry some facet's area: the corners of quadratic facets take part
+//! only where they are also a node of a linear facet. The pad presses on its area
 //! projected on the contact normal, A_I = max(0, −S_I · m_I): for a smooth surface this is
 //! the nodal area times cos θ, and for the voxel staircase it is the projected area of the
 //! steps, i.e. that of the smooth surface they approximate (not √2–√3 times more). The
@@ -260,6 +268,24 @@ impl Impactor {
         nodes: &[[f64; 3]],
         facets: &[Facet],
     ) -> Result<Self, LoadError> {
+        Self::new_quadratic(mass, position, velocity, face, pad, nodes, facets, &[])
+    }
+
+    /// As [`Self::new`] on a mixed-order mesh: a facet with mid-edge nodes in `midsides`
+    /// (from [`super::loads::facet_midsides`], facet order; missing entries are linear
+    /// facets) gives its area vector in thirds to its mid-edge nodes, not to its corners
+    /// (module doc). Errors as [`Self::new`], and for a mid-edge node out of range.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new_quadratic(
+        mass: f64,
+        position: [f64; 3],
+        velocity: [f64; 3],
+        face: ImpactorFace,
+        pad: PadLaw,
+        nodes: &[[f64; 3]],
+        facets: &[Facet],
+        midsides: &[Option<[u32; 3]>],
+    ) -> Result<Self, LoadError> {
         if !(mass > 0.0 && mass.is_finite()) {
             return Err(bad(
                 "impactor mass",
@@ -308,9 +334,14 @@ impl Impactor {
         let mut s = vec![[0.0; 3]; nodes.len()];
         let mut used = vec![false; nodes.len()];
         for (k, f) in facets.iter().enumerate() {
-            // Each node of a facet takes an equal share: 1/4 of a quad, 1/3 of a triangle.
-            let share = 1.0 / f.nodes.len() as f64;
-            for &n in f.nodes.iter() {
+            // Each node of a facet takes an equal share: 1/4 of a quad, 1/3 of a triangle;
+            // a quadratic triangle gives its thirds to its mid-edge nodes.
+            let carriers = match midsides.get(k).copied().flatten() {
+                Some(m) => crate::mesh::FaceNodes::Tri(m),
+                None => f.nodes,
+            };
+            let share = 1.0 / carriers.len() as f64;
+            for &n in carriers.iter() {
                 let a = s.get_mut(n as usize).ok_or_else(|| {
                     bad(
                         format!("facet {k}"),
@@ -714,6 +745,67 @@ mod tests {
         ] {
             assert!(bad_law.validate().is_err(), "{bad_law:?}");
         }
+    }
+
+    /// A pad pressed uniformly (penetration g everywhere) on the bottom facet of one
+    /// straight tet10 loads it as a uniform pressure p = E g / h on a 6-node triangle
+    /// would: p A / 3 on each mid-edge node, nothing on the corners (a corner-only contact
+    /// would put p A / 3 on the corners instead).
+    #[test]
+    fn a_quadratic_facet_is_pressed_through_its_mid_edge_nodes() {
+        use crate::mesh::{FaceNodes, MixedTets, TET10_EDGES};
+        use crate::solver::loads::facet_midsides;
+        let l = 0.01;
+        let mut nodes = vec![[0.0, 0.0, 0.0], [l, 0.0, 0.0], [0.0, l, 0.0], [0.0, 0.0, l]];
+        for [a, b] in TET10_EDGES {
+            nodes.push([0, 1, 2].map(|c| 0.5 * (nodes[a][c] + nodes[b][c])));
+        }
+        let mixed = MixedTets {
+            corners: vec![[0, 1, 2, 3]],
+            midside: vec![Some([4, 5, 6, 7, 8, 9])],
+        };
+        let area = 0.5 * l * l;
+        // The bottom face z = 0, counter-clockwise seen from below (outward normal −z).
+        let facets = vec![Facet {
+            element: 0,
+            face: 0,
+            nodes: FaceNodes::Tri([0, 2, 1]),
+            normal: [0.0, 0.0, -1.0],
+            area,
+        }];
+        let mid = facet_midsides(&facets, &mixed).unwrap();
+        assert_eq!(mid, vec![Some([6, 5, 4])]);
+        let pad = PadLaw::linear(1e5, 0.01);
+        let g = 1e-3;
+        let face = ImpactorFace::Flat {
+            normal: [0.0, 0.0, 1.0],
+        };
+        let imp = Impactor::new_quadratic(
+            1.0,
+            [0.0, 0.0, g],
+            [0.0; 3],
+            face,
+            pad,
+            &nodes,
+            &facets,
+            &mid,
+        )
+        .unwrap();
+        assert_eq!(imp.nodes(), &[4, 5, 6]);
+        let mut st = imp.initial_state();
+        let zero = vec![[0.0; 3]; nodes.len()];
+        let mut f = vec![[0.0; 3]; imp.nodes().len()];
+        let total = imp.contact_forces(&mut st, &nodes, &zero, &zero, &mut f);
+        let p = 1e5 * g / 0.01;
+        for fk in &f {
+            assert!((fk[2] - p * area / 3.0).abs() < 1e-12 * p * area, "{fk:?}");
+            assert_eq!((fk[0], fk[1]), (0.0, 0.0));
+        }
+        assert!((total[2] - p * area).abs() < 1e-12 * p * area);
+        assert!((st.contact_area - area).abs() < 1e-15);
+        // The linear form of the same facet presses its corners.
+        let lin = Impactor::new(1.0, [0.0, 0.0, g], [0.0; 3], face, pad, &nodes, &facets).unwrap();
+        assert_eq!(lin.nodes(), &[0, 1, 2]);
     }
 
     #[test]

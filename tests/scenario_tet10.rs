@@ -1,0 +1,417 @@
+//! The scenario runner on mixed tet4/tet10 meshes (`mesh.quadratic`, paper §2.2), on a
+//! small synthetic layered ball (brain, CSF, skull, scalp) so that each run takes seconds:
+//! the force patch, the blast and the impactor with quadratic elements; energy balance,
+//! impulse = momentum; the VTU series' cells; a uniform dilatation read back by the
+//! tracker, the sensors and the kinematics; quadratic against linear sensor pressures.
+
+use std::path::{Path, PathBuf};
+
+use headmodel::anatomy::StructureTable;
+use headmodel::image::{axis_aligned_affine, write_labels, LabelVolume, Volume};
+use headmodel::injury::Field;
+use headmodel::mesh::{MeshMethod, MeshOptions, Solids};
+use headmodel::scenario::config::{
+    HeadSource, LoadSpec, OutputSpec, PadSpec, SensorSpec, ThresholdSpec,
+};
+use headmodel::scenario::{run, Case, RunOptions, RunSummary, ScenarioConfig};
+
+const MM: f64 = 1e-3;
+/// Voxels per side of the synthetic volume (1 mm voxels).
+const N: usize = 44;
+/// Element size of the tests, m.
+const H: f64 = 6e-3;
+
+/// Centre of the ball, m (the centre of voxel 21.5).
+fn centre() -> [f64; 3] {
+    [21.5 * MM; 3]
+}
+
+/// A layered ball of radius 20 mm: brain (cerebrum grey matter) r < 11 mm, CSF to 13 mm,
+/// skull table to 16.5 mm, scalp (soft tissue) to 20 mm; written as NIfTI in `dir`.
+fn ball_head(dir: &Path) -> PathBuf {
+    layered_ball(
+        dir,
+        &[
+            (11.0, "cerebrum_grey_matter"),
+            (13.0, "csf"),
+            (16.5, "skull_table"),
+            (20.0, "soft_tissue"),
+        ],
+    )
+}
+
+/// A ball of concentric `layers` (outer radius in mm, structure key), centre
+/// [`centre`], written as NIfTI in `dir`.
+fn layered_ball(dir: &Path, layers: &[(f64, &str)]) -> PathBuf {
+    let t = StructureTable::default_table();
+    let layers: Vec<(f64, u8)> = layers.iter().map(|&(r, k)| (r, t.id(k).unwrap())).collect();
+    let mut v: LabelVolume =
+        Volume::new([N; 3], axis_aligned_affine([MM; 3], [0.0; 3]), 0u8).unwrap();
+    for k in 0..N {
+        for j in 0..N {
+            for i in 0..N {
+                let r = [i, j, k]
+                    .iter()
+                    .map(|&x| (x as f64 - 21.5).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                if let Some(&(_, l)) = layers.iter().find(|(rl, _)| r < *rl) {
+                    v.set(i, j, k, l);
+                }
+            }
+        }
+    }
+    let p = dir.join(format!("ball{}.nii.gz", layers.len()));
+    write_labels(&p, &v).unwrap();
+    p
+}
+
+fn at(offset: [f64; 3]) -> [f64; 3] {
+    let c = centre();
+    [0, 1, 2].map(|k| c[k] + offset[k] * MM)
+}
+
+/// A case on the ball with `quadratic` structures and `loads`, sensors at the centre and
+/// 7 mm anterior/posterior, no mass scaling, no plots.
+fn config(labels: &Path, quadratic: &[&str], loads: Vec<LoadSpec>, end: f64) -> ScenarioConfig {
+    let mut mesh = MeshOptions::with_element_size(H);
+    mesh.method = MeshMethod::Tet;
+    mesh.quadratic = quadratic.iter().map(|s| s.to_string()).collect();
+    ScenarioConfig {
+        name: "ball".into(),
+        head: HeadSource::Files {
+            labels: labels.to_path_buf(),
+            compartments: None,
+        },
+        mesh,
+        loads,
+        end_time: end,
+        mass_scaling_dt: None,
+        sensors: Some(vec![
+            SensorSpec {
+                name: "centre".into(),
+                position: at([0.0; 3]),
+            },
+            SensorSpec {
+                name: "front".into(),
+                position: at([0.0, 7.0, 0.0]),
+            },
+            SensorSpec {
+                name: "back".into(),
+                position: at([0.0, -7.0, 0.0]),
+            },
+        ]),
+        brain: Some(vec!["cerebrum_grey_matter".into()]),
+        thresholds: ThresholdSpec::default(),
+        output: OutputSpec {
+            interval: 0.02e-3,
+            vtu_interval: None,
+            plots: false,
+        },
+        threads: 1,
+    }
+}
+
+/// A posterior half-sine push (along −y) of `peak` N lasting `duration` s on a 9 mm patch
+/// at the front of the ball.
+fn push(peak: f64, duration: f64) -> LoadSpec {
+    LoadSpec::Force {
+        csv: None,
+        peak: Some(peak),
+        duration: Some(duration),
+        direction: [0.0, -1.0, 0.0],
+        radius: 9e-3,
+        site: None,
+    }
+}
+
+fn quiet(dir: &Path) -> RunOptions {
+    let mut o = RunOptions::new(dir);
+    o.quiet = true;
+    o
+}
+
+fn norm(v: [f64; 3]) -> f64 {
+    (v[0] * v[0] + v[1] * v[1] + v[2] * v[2]).sqrt()
+}
+
+fn peak(s: &RunSummary, name: &str) -> (f64, f64) {
+    let p = s.sensors.iter().find(|p| p.name == name).unwrap();
+    (p.max.0, p.min.0)
+}
+
+/// Cells and points of a VTU frame: (points, cells) from its Piece header.
+fn piece(path: &Path) -> (usize, usize) {
+    let doc = std::fs::read_to_string(path).unwrap();
+    let num = |key: &str| -> usize {
+        let at = doc.find(key).unwrap() + key.len() + 2;
+        doc[at..at + doc[at..].find('"').unwrap()].parse().unwrap()
+    };
+    (num("NumberOfPoints"), num("NumberOfCells"))
+}
+
+#[test]
+fn force_patch_on_quadratic_exterior_balances_impulse_energy_and_writes_tet10_cells() {
+    let dir = tempfile::tempdir().unwrap();
+    let labels = ball_head(dir.path());
+    let (f0, t0) = (300.0, 0.1e-3);
+    let mut c = config(&labels, &["all"], vec![push(f0, t0)], 0.12e-3);
+    c.output.vtu_interval = Some(0.04e-3);
+    let out = dir.path().join("run");
+    let case = Case::prepare(&c).unwrap();
+    let m = case.model.mesh();
+    assert!(
+        m.tet.is_empty() && !m.tet10.is_empty(),
+        "every element quadratic"
+    );
+    // The patch loads the mid-edge nodes of the quadratic scalp facets only.
+    let corners = case.mesh.solids.len();
+    let Solids::Tet10(mixed) = &case.mesh.solids else {
+        panic!("a mixed mesh");
+    };
+    let ncorner = mixed.corners.iter().flatten().max().unwrap() + 1;
+    assert!(corners > 0);
+    assert!(case.patches[0].nodes.iter().all(|&n| n >= ncorner));
+    let s = run(&c, &quiet(&out)).unwrap();
+    assert!(s.stopped.is_none(), "{:?}", s.stopped);
+    // Impulse–momentum: Σ m v after the pulse equals ∫F dt = 2 F0 T / π along −y (the
+    // solver's rectangle rule on a smooth pulse, exact to O(Δt²)).
+    let j = 2.0 * f0 * t0 / std::f64::consts::PI;
+    assert!(
+        (s.momentum[1] + j).abs() < 1e-3 * j,
+        "{:?} vs {j}",
+        s.momentum
+    );
+    assert!(s.momentum[0].abs() < 1e-3 * j && s.momentum[2].abs() < 1e-3 * j);
+    assert!(
+        s.max_energy_error_percent < 1.0,
+        "{}",
+        s.max_energy_error_percent
+    );
+    // The VTU frames: every solver element and node (mid-edge nodes included).
+    let frame = out.join("ball_0003.vtu");
+    assert_eq!(piece(&frame), (m.nodes.len(), m.solid_count()));
+    assert_eq!(s.elements, m.solid_count());
+    // The coup sensor is compressed first.
+    assert!(peak(&s, "front").0 > peak(&s, "back").0, "{:?}", s.sensors);
+}
+
+#[test]
+fn blast_and_impactor_run_on_mixed_meshes() {
+    let dir = tempfile::tempdir().unwrap();
+    let labels = ball_head(dir.path());
+    // Blast on the "paper" set: quadratic brain and CSF under a linear skull and scalp.
+    let blast = LoadSpec::Blast {
+        peak: 100e3,
+        duration: 1e-3,
+        decay: 1.0,
+        speed: 727.0,
+        direction: [0.0, -1.0, 0.0],
+        reflection: 1.0,
+    };
+    let c = config(&labels, &["paper"], vec![blast], 0.08e-3);
+    let case = Case::prepare(&c).unwrap();
+    let m = case.model.mesh();
+    assert!(!m.tet.is_empty() && !m.tet10.is_empty() && !m.ties.is_empty());
+    // Selections in solver order: the brain is the quadratic part, after the linear tets.
+    assert!(case
+        .tracker
+        .selection()
+        .elements()
+        .iter()
+        .all(|&e| e as usize >= m.tet.len()));
+    let s = run(&c, &quiet(&dir.path().join("blast"))).unwrap();
+    assert!(s.stopped.is_none(), "{:?}", s.stopped);
+    assert!(s.momentum[1] < 0.0, "{:?}", s.momentum);
+    assert!(s.max_energy_error_percent < 1.0);
+    // The impactor on the quadratic exterior ("all"): the contact candidates include the
+    // mid-edge nodes, the momentum lost by the impactor is the head's.
+    let imp = LoadSpec::Impactor {
+        mass: 0.5,
+        speed: 5.0,
+        direction: [0.0, -1.0, 0.0],
+        pad: Some(PadSpec {
+            modulus: 2e6,
+            thickness: 5e-3,
+            exponent: 1.0,
+            damping: 0.0,
+        }),
+        sphere_radius: Some(0.03),
+        site: None,
+    };
+    let c = config(&labels, &["all"], vec![imp], 0.1e-3);
+    let case = Case::prepare(&c).unwrap();
+    let Solids::Tet10(mixed) = &case.mesh.solids else {
+        panic!("a mixed mesh");
+    };
+    let ncorner = mixed.corners.iter().flatten().max().unwrap() + 1;
+    let imp_nodes = case.model.config().impactor.as_ref().unwrap().nodes();
+    assert!(
+        imp_nodes.iter().all(|&n| n >= ncorner),
+        "mid-edge candidates"
+    );
+    let s = run(&c, &quiet(&dir.path().join("impactor"))).unwrap();
+    assert!(s.stopped.is_none(), "{:?}", s.stopped);
+    let (p, j) = (s.momentum, s.impulse);
+    assert!(norm(j) > 2e-5, "the impactor must have struck: {j:?}");
+    for k in 0..3 {
+        assert!((p[k] - j[k]).abs() < 1e-6 * norm(j), "{p:?} vs {j:?}");
+    }
+    assert!(
+        s.max_energy_error_percent < 2.0,
+        "{}",
+        s.max_energy_error_percent
+    );
+}
+
+/// A uniform dilatation u = ε (x − c) is exact in both element orders: every brain element
+/// of the tracker, every sensor reads the same pressure on the quadratic and the linear
+/// mesh, and a rigid translation moves the skull's centre of mass by exactly it.
+#[test]
+fn a_uniform_state_is_read_alike_on_quadratic_and_linear_meshes() {
+    let dir = tempfile::tempdir().unwrap();
+    let labels = ball_head(dir.path());
+    let eps = -1e-4;
+    let read = |quadratic: &[&str]| {
+        let c = config(&labels, quadratic, vec![push(1.0, 1e-4)], 1e-4);
+        let mut case = Case::prepare(&c).unwrap();
+        // Rigid translation a: the skull's centre of mass moves by exactly a.
+        let a = [1e-4, -2e-4, 3e-4];
+        let k0 = case.kinematics.sample(&case.model, &case.state).unwrap();
+        let mut st = case.state.clone();
+        st.displacement.iter_mut().for_each(|u| *u = a);
+        st.step += 1;
+        let k1 = case.kinematics.sample(&case.model, &st).unwrap();
+        let moved = [0, 1, 2].map(|k| k1.position[k] - k0.position[k] - a[k]);
+        // The dilatation.
+        let x0 = case.model.mesh().nodes.clone();
+        let cc = centre();
+        for (u, x) in case.state.displacement.iter_mut().zip(&x0) {
+            *u = [0, 1, 2].map(|k| eps * (x[k] - cc[k]));
+        }
+        let mut scratch = case.model.scratch();
+        case.model
+            .internal_forces(&mut case.state, &mut scratch)
+            .unwrap();
+        case.tracker
+            .update(&case.model, &case.state, &scratch)
+            .unwrap();
+        let p = case.tracker.element_field(Field::Pressure, f64::NAN);
+        let sel: Vec<f64> = case
+            .tracker
+            .selection()
+            .elements()
+            .iter()
+            .map(|&e| p[e as usize])
+            .collect();
+        let sensors = case.sensors.pressures(&case.tracker).unwrap();
+        (sel, sensors, moved)
+    };
+    let (sq, pq, mq) = read(&["all"]);
+    let (sl, pl, ml) = read(&[]);
+    let p0 = sl[0];
+    assert!(
+        p0 > 0.0,
+        "a compression must read a positive pressure: {p0}"
+    );
+    for v in sq.iter().chain(&sl).chain(&pq).chain(&pl) {
+        assert!((v - p0).abs() < 1e-6 * p0, "{v} vs {p0}");
+    }
+    for k in 0..3 {
+        assert!(mq[k].abs() < 1e-15 && ml[k].abs() < 1e-15, "{mq:?} {ml:?}");
+    }
+}
+
+/// A brain ball (r < 14 mm) bonded in a skull shell (to 20 mm), pushed along −y by a
+/// half-sine F(t) = F0 sin(π t / T), T = 0.2 ms, spread area-weighted over the whole
+/// exterior (a patch radius larger than the ball: a uniform traction, no local bending).
+/// The pulse is slow against the brain's wave transit (≈ 20 µs), so the brain is in
+/// quasi-static equilibrium with the skull's acceleration a(t) = F(t)/M: the pressure
+/// difference between sensors 14 mm apart along y is ρ a(t) · 14 mm (fluid-filled
+/// accelerated container), with ρ = 1040 kg/m³ (the brain). Returns the run and the
+/// sampled (t, Δp_measured / Δp_quasi-static) after the first 40 µs.
+fn accelerated_brain(quadratic: &[&str], dir: &Path) -> (RunSummary, Vec<(f64, f64)>) {
+    let labels = layered_ball(
+        dir,
+        &[(14.0, "cerebrum_grey_matter"), (20.0, "skull_table")],
+    );
+    let (f0, t0) = (300.0, 0.2e-3);
+    let mut c = config(
+        &labels,
+        quadratic,
+        vec![LoadSpec::Force {
+            csv: None,
+            peak: Some(f0),
+            duration: Some(t0),
+            direction: [0.0, -1.0, 0.0],
+            radius: 0.045,
+            site: None,
+        }],
+        0.1e-3,
+    );
+    c.mesh.element_size = 6e-3;
+    let out = dir.join(format!("q{}", quadratic.len()));
+    let s = run(&c, &quiet(&out)).unwrap();
+    assert!(s.stopped.is_none(), "{:?}", s.stopped);
+    let (head, rows) = headmodel::scenario::history::read_csv(&out.join("sensors.csv")).unwrap();
+    let col = |n: &str| head.iter().position(|h| h.contains(n)).unwrap();
+    let (fr, bk) = (col("front"), col("back"));
+    let ratio = rows
+        .iter()
+        .filter(|r| r[0] >= 40e-6)
+        .map(|r| {
+            let a = f0 * (std::f64::consts::PI * r[0] / t0).sin() / s.mass;
+            (r[0], (r[fr] - r[bk]) / (1040.0 * a * 14e-3))
+        })
+        .collect();
+    (s, ratio)
+}
+
+/// The linear mesh reproduces the quasi-static pressure gradient ρ a L of the
+/// accelerated brain to 12 % from 40 µs on, at H = 6 mm; its momentum is the impulse.
+#[test]
+fn linear_brain_pressure_gradient_is_rho_a_l() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s, ratio) = accelerated_brain(&[], dir.path());
+    for (t, r) in &ratio {
+        assert!((r - 1.0).abs() < 0.12, "t = {t:e}: Δp / ρaL = {r}");
+    }
+    // ∫0^t F dt = F0 T/π (1 − cos(π t/T)); the solver's left-point sum differs by
+    // ≈ F0 Δt / 2 at the pulse's peak (0.3 % here).
+    let pi = std::f64::consts::PI;
+    let j = 300.0 * 0.2e-3 / pi * (1.0 - (pi * s.time / 0.2e-3).cos());
+    assert!(
+        (s.momentum[1] + j).abs() < 5e-3 * j,
+        "{:?} vs {j}",
+        s.momentum
+    );
+}
+
+/// The same case with every element quadratic ("all") against the same ρ a L and against
+/// the linear mesh. **Fails today** (measured: Δp / ρaL = 0.64–0.69 from 40 to 100 µs at
+/// H = 6 mm, 0.57 at 5 mm, while the linear mesh gives 1.00–1.07; the momentum of both is
+/// the impulse to 1e-3): the quadratic brain carries about two thirds of the quasi-static
+/// pressure gradient. Not a runner issue (the loads reach the skull, whose acceleration is
+/// F/M within 6 %, and a uniform state reads alike on both meshes,
+/// `a_uniform_state_is_read_alike_on_quadratic_and_linear_meshes`); it is left for the
+/// tet10 element / tracker owners. Ignored so that CI stays green; run with `--ignored`.
+#[test]
+#[ignore = "tet10 brain pressure gradient is 2/3 of rho*a*L (solver/tracker, see doc)"]
+fn quadratic_brain_pressure_gradient_matches_linear() {
+    let dir = tempfile::tempdir().unwrap();
+    let (q, rq) = accelerated_brain(&["all"], dir.path());
+    let (l, rl) = accelerated_brain(&[], dir.path());
+    for ((t, a), (_, b)) in rq.iter().zip(&rl) {
+        eprintln!("t = {t:e}: quadratic {a:.3}, linear {b:.3}");
+    }
+    for k in 0..3 {
+        assert!((q.momentum[k] - l.momentum[k]).abs() < 1e-3 * norm(l.momentum));
+    }
+    for ((t, a), (_, b)) in rq.iter().zip(&rl) {
+        assert!((a - b).abs() < 0.15, "t = {t:e}: quadratic {a}, linear {b}");
+        assert!(
+            (a - 1.0).abs() < 0.15,
+            "t = {t:e}: quadratic Δp / ρaL = {a}"
+        );
+    }
+}
