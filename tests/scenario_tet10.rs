@@ -14,6 +14,8 @@ use headmodel::scenario::config::{
     HeadSource, LoadSpec, OutputSpec, PadSpec, SensorSpec, ThresholdSpec,
 };
 use headmodel::scenario::{run, Case, RunOptions, RunSummary, ScenarioConfig};
+use headmodel::solver::from_mesh::mixed_element_index;
+use headmodel::solver::ElementKind;
 
 const MM: f64 = 1e-3;
 /// Voxels per side of the synthetic volume (1 mm voxels).
@@ -164,13 +166,12 @@ fn force_patch_on_quadratic_exterior_balances_impulse_energy_and_writes_tet10_ce
         m.tet.is_empty() && !m.tet10.is_empty(),
         "every element quadratic"
     );
-    // The patch loads the mid-edge nodes of the quadratic scalp facets only.
-    let corners = case.mesh.solids.len();
+    // The patch loads the mid-edge nodes of the quadratic scalp facets only (mid-edge
+    // nodes are numbered after all corner nodes).
     let Solids::Tet10(mixed) = &case.mesh.solids else {
         panic!("a mixed mesh");
     };
     let ncorner = mixed.corners.iter().flatten().max().unwrap() + 1;
-    assert!(corners > 0);
     assert!(case.patches[0].nodes.iter().all(|&n| n >= ncorner));
     let s = run(&c, &quiet(&out)).unwrap();
     assert!(s.stopped.is_none(), "{:?}", s.stopped);
@@ -414,4 +415,42 @@ fn quadratic_brain_pressure_gradient_matches_linear() {
             "t = {t:e}: quadratic Δp / ρaL = {a}"
         );
     }
+}
+
+/// A 2 MN push on a 5 mm patch inverts a quadratic scalp element within microseconds: the
+/// run stops cleanly and names the element's structure, looked up in solver order (only
+/// the scalp is quadratic, so its tet10 index is not its mesher index).
+#[test]
+fn a_failed_quadratic_run_names_the_structure() {
+    let dir = tempfile::tempdir().unwrap();
+    let labels = ball_head(dir.path());
+    let mut c = config(&labels, &["soft_tissue"], vec![push(2e6, 1e-4)], 0.05e-3);
+    c.loads = vec![LoadSpec::Force {
+        csv: None,
+        peak: Some(2e6),
+        duration: Some(1e-4),
+        direction: [0.0, -1.0, 0.0],
+        radius: 5e-3,
+        site: None,
+    }];
+    let s = run(&c, &quiet(&dir.path().join("x"))).unwrap();
+    let why = s.stopped.as_deref().expect("the run must stop early");
+    assert!(
+        why.contains("tet10 element") && why.contains("(structure soft_tissue)"),
+        "{why}"
+    );
+    // Independently: the mesher element that became tet10 number k is scalp.
+    let k: usize = why
+        .split("tet10 element ")
+        .nth(1)
+        .and_then(|r| r.split(' ').next())
+        .and_then(|n| n.parse().ok())
+        .unwrap();
+    let case = Case::prepare(&c).unwrap();
+    let soft = StructureTable::default_table().id("soft_tissue").unwrap();
+    let e = mixed_element_index(&case.mesh)
+        .iter()
+        .position(|&(kind, i)| kind == ElementKind::Tet10 && i as usize == k)
+        .unwrap();
+    assert_eq!(case.mesh.structure[e], soft, "element {k}");
 }
