@@ -57,7 +57,7 @@ def test_mixed_series_reads_back(tmp_path):
         "brain": ["cerebrum_grey_matter"],
         "threads": 1,
     })
-    cfg["loads"][0]["peak"] = 100e3
+    cfg["loads"][0]["blast"]["peak"] = 100e3
     cfg["output"] = {"interval": 0.01e-3, "vtu_interval": 0.02e-3, "plots": False}
     path = tmp_path / "ball.json"
     path.write_text(json.dumps(cfg))
