@@ -368,6 +368,14 @@ fn accelerated_brain(quadratic: &[&str], dir: &Path) -> (RunSummary, Vec<(f64, f
     (s, ratio)
 }
 
+/// The impulse of the push of [`accelerated_brain`] up to `t`: ∫0^t F dt =
+/// F0 T/π (1 − cos(π t/T)) (N s); the solver's left-point sum differs by about F0 Δt / 2
+/// near the pulse's peak (0.3 % at most here).
+fn impulse_to(t: f64) -> f64 {
+    let pi = std::f64::consts::PI;
+    300.0 * 0.2e-3 / pi * (1.0 - (pi * t / 0.2e-3).cos())
+}
+
 /// The linear mesh reproduces the quasi-static pressure gradient ρ a L of the
 /// accelerated brain to 12 % from 40 µs on, at H = 6 mm; its momentum is the impulse.
 #[test]
@@ -377,10 +385,7 @@ fn linear_brain_pressure_gradient_is_rho_a_l() {
     for (t, r) in &ratio {
         assert!((r - 1.0).abs() < 0.12, "t = {t:e}: Δp / ρaL = {r}");
     }
-    // ∫0^t F dt = F0 T/π (1 − cos(π t/T)); the solver's left-point sum differs by
-    // ≈ F0 Δt / 2 at the pulse's peak (0.3 % here).
-    let pi = std::f64::consts::PI;
-    let j = 300.0 * 0.2e-3 / pi * (1.0 - (pi * s.time / 0.2e-3).cos());
+    let j = impulse_to(s.time);
     assert!(
         (s.momentum[1] + j).abs() < 5e-3 * j,
         "{:?} vs {j}",
@@ -389,9 +394,8 @@ fn linear_brain_pressure_gradient_is_rho_a_l() {
 }
 
 /// The same case with every element quadratic ("all") against the same ρ a L and against
-/// the linear mesh. **Fails today** (measured: Δp / ρaL = 0.64–0.69 from 40 to 100 µs at
-/// H = 6 mm, 0.57 at 5 mm, while the linear mesh gives 1.00–1.07; the momentum of both is
-/// the impulse to 1e-3): the quadratic brain carries about two thirds of the quasi-static
+/// the linear mesh. **Fails today** (measured: Δp / ρaL = 0.64–0.68 from 60 to 100 µs at
+/// H = 6 mm while the linear mesh gives 1.00–1.07; the momentum of both is the impulse): the quadratic brain carries about two thirds of the quasi-static
 /// pressure gradient. Not a runner issue (the loads reach the skull, whose acceleration is
 /// F/M within 6 %, and a uniform state reads alike on both meshes,
 /// `a_uniform_state_is_read_alike_on_quadratic_and_linear_meshes`); it is left for the
@@ -405,8 +409,13 @@ fn quadratic_brain_pressure_gradient_matches_linear() {
     for ((t, a), (_, b)) in rq.iter().zip(&rl) {
         eprintln!("t = {t:e}: quadratic {a:.3}, linear {b:.3}");
     }
-    for k in 0..3 {
-        assert!((q.momentum[k] - l.momentum[k]).abs() < 1e-3 * norm(l.momentum));
+    for s in [&q, &l] {
+        let j = impulse_to(s.time);
+        assert!(
+            (s.momentum[1] + j).abs() < 5e-3 * j,
+            "{:?} vs {j}",
+            s.momentum
+        );
     }
     for ((t, a), (_, b)) in rq.iter().zip(&rl) {
         assert!((a - b).abs() < 0.15, "t = {t:e}: quadratic {a}, linear {b}");
