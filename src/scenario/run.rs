@@ -12,6 +12,17 @@
 //!
 //! Time: t_n = t0 + n Δt exactly (integer step counter); an output interval is rounded to a
 //! whole number of steps (at least one), so the rows fall on solver steps.
+//!
+//! **Mixed tet4/tet10 meshes** (`mesh.quadratic`): the solver numbers its solid elements
+//! hexahedra, tetrahedra, then quadratic tetrahedra, so every element index the runner
+//! hands on (the brain selection, the skull's node set, the VTU cell data, the structure
+//! named in a failure) goes through [`Case::solver_structure`], not the mesher's order. An
+//! exterior facet of a quadratic element carries its loads on its three mid-edge nodes
+//! (A/3 each, the consistent load of a uniform pressure on a straight 6-node triangle;
+//! corners nothing): the force patch and the blast wave through their `new_quadratic`
+//! forms, the impactor's pad through [`Impactor::new_quadratic`] (the mid-edge nodes are
+//! its contact nodes with those tributary areas), so a quadratic scalp (`"all"`) is struck
+//! as the linear one is; with `"paper"` the scalp stays linear and nothing changes there.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;

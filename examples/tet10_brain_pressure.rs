@@ -1,0 +1,144 @@
+//! Quadratic against linear tetrahedra on a quasi-static brain-pressure problem, through
+//! the scenario runner (`mesh.quadratic`).
+//!
+//! A brain ball (r < 14 mm, cerebrum grey matter) bonded in a skull shell (to 20 mm) is
+//! pushed along −y by a half-sine F(t) = F0 sin(π t / T), F0 = 300 N, T = 0.2 ms, spread
+//! area-weighted over the whole exterior (a patch radius larger than the ball: a uniform
+//! traction, no local bending). The pulse is slow against the brain's wave transit
+//! (≈ 20 µs), so the brain is in quasi-static equilibrium with the acceleration
+//! a(t) = F(t)/M: the pressure difference between two sensors 14 mm apart along y is
+//! Δp = ρ a(t) · 14 mm (an accelerated fluid-filled container), ρ = 1040 kg/m³.
+//!
+//! Prints Δp / (ρ a L) over time for the linear mesh and for the same mesh with every
+//! element quadratic ("all"), and each run's momentum against the impulse. Last measured
+//! (element size 6 mm, 1 thread, 1764 elements): from 40 µs on, linear 0.99–1.07,
+//! quadratic 0.64–0.69; both momenta equal the impulse to 0.3 %. Both are discretisations
+//! of the same problem, so the quadratic brain carrying two thirds of the quasi-static
+//! gradient is an open question for the tet10 element / the tracker, not the runner (a
+//! uniform state is read alike on both meshes, `tests/scenario_tet10.rs`). One lead: the
+//! mesher puts membrane shells (dura) on the brain–skull interface, whose faces' mid-edge
+//! nodes are tied (linear), so the quadratic brain's boundary layer is constrained.
+//!
+//! `cargo run --release --example tet10_brain_pressure [element size in mm]`
+
+use std::path::Path;
+
+use headmodel::anatomy::StructureTable;
+use headmodel::image::{axis_aligned_affine, write_labels, LabelVolume, Volume};
+use headmodel::mesh::{MeshMethod, MeshOptions};
+use headmodel::scenario::config::{HeadSource, LoadSpec, OutputSpec, SensorSpec, ThresholdSpec};
+use headmodel::scenario::history::read_csv;
+use headmodel::scenario::{run, RunOptions, ScenarioConfig};
+
+const MM: f64 = 1e-3;
+const N: usize = 44;
+const F0: f64 = 300.0;
+const T: f64 = 0.2e-3;
+
+fn main() -> Result<(), Box<dyn std::error::Error>> {
+    let h: f64 = std::env::args()
+        .nth(1)
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(6.0)
+        * MM;
+    let dir = tempfile::tempdir()?;
+    let labels = dir.path().join("ball.nii.gz");
+    write_ball(&labels)?;
+    let c = 21.5 * MM;
+    for (name, quadratic) in [
+        ("linear", vec![]),
+        ("quadratic all", vec!["all".to_string()]),
+    ] {
+        let mut mesh = MeshOptions::with_element_size(h);
+        mesh.method = MeshMethod::Tet;
+        mesh.quadratic = quadratic;
+        let sensor = |n: &str, dy: f64| SensorSpec {
+            name: n.into(),
+            position: [c, c + dy * MM, c],
+        };
+        let config = ScenarioConfig {
+            name: "ball".into(),
+            head: HeadSource::Files {
+                labels: labels.clone(),
+                compartments: None,
+            },
+            mesh,
+            loads: vec![LoadSpec::Force {
+                csv: None,
+                peak: Some(F0),
+                duration: Some(T),
+                direction: [0.0, -1.0, 0.0],
+                radius: 0.045,
+                site: None,
+            }],
+            end_time: 0.1e-3,
+            mass_scaling_dt: None,
+            sensors: Some(vec![sensor("front", 7.0), sensor("back", -7.0)]),
+            brain: Some(vec!["cerebrum_grey_matter".into()]),
+            thresholds: ThresholdSpec::default(),
+            output: OutputSpec {
+                interval: 0.01e-3,
+                vtu_interval: None,
+                plots: false,
+            },
+            threads: 1,
+        };
+        let out = dir.path().join(name.replace(' ', "_"));
+        let mut opts = RunOptions::new(&out);
+        opts.quiet = true;
+        let t = std::time::Instant::now();
+        let s = run(&config, &opts)?;
+        let pi = std::f64::consts::PI;
+        let j = F0 * T / pi * (1.0 - (pi * s.time / T).cos());
+        println!(
+            "{name}: {} ({} solver elements), dt {:.3e} s, {:.1} s; momentum y {:.6e} vs impulse {:.6e} N s",
+            s.mesh,
+            s.elements,
+            s.dt,
+            t.elapsed().as_secs_f64(),
+            -s.momentum[1],
+            j
+        );
+        let (_, rows) = read_csv(&out.join("sensors.csv"))?;
+        for r in rows.iter().skip(1) {
+            let a = F0 * (pi * r[0] / T).sin() / s.mass;
+            println!(
+                "  t = {:6.1} µs  Δp = {:9.0} Pa  ρaL = {:9.0} Pa  ratio {:.3}",
+                r[0] * 1e6,
+                r[1] - r[2],
+                1040.0 * a * 14e-3,
+                (r[1] - r[2]) / (1040.0 * a * 14e-3)
+            );
+        }
+    }
+    Ok(())
+}
+
+/// The ball on 44³ voxels of 1 mm centred at voxel 21.5: brain r < 14 mm, skull to 20 mm.
+fn write_ball(path: &Path) -> Result<(), Box<dyn std::error::Error>> {
+    let t = StructureTable::default_table();
+    let (brain, skull) = (t.id("cerebrum_grey_matter")?, t.id("skull_table")?);
+    let mut v: LabelVolume = Volume::new([N; 3], axis_aligned_affine([MM; 3], [0.0; 3]), 0u8)?;
+    for k in 0..N {
+        for j in 0..N {
+            for i in 0..N {
+                let r = [i, j, k]
+                    .iter()
+                    .map(|&x| (x as f64 - 21.5).powi(2))
+                    .sum::<f64>()
+                    .sqrt();
+                let l = if r < 14.0 {
+                    brain
+                } else if r < 20.0 {
+                    skull
+                } else {
+                    0
+                };
+                v.set(i, j, k, l);
+            }
+        }
+    }
+    write_labels(path, &v)?;
+    Ok(())
+}
