@@ -10,16 +10,19 @@
 //! Δp = ρ a(t) · 14 mm (an accelerated fluid-filled container), ρ = 1040 kg/m³.
 //!
 //! Prints Δp / (ρ a L) over time for the linear mesh and for the same mesh with every
-//! element quadratic ("all"), and each run's momentum against the impulse. Last measured
-//! (element size 6 mm, 1 thread, 1764 elements): from 40 µs on, linear 0.99–1.07,
-//! quadratic 0.64–0.69; both momenta equal the impulse to 0.3 %. Both are discretisations
-//! of the same problem, so the quadratic brain carrying two thirds of the quasi-static
-//! gradient is an open question for the tet10 element / the tracker, not the runner (a
-//! uniform state is read alike on both meshes, `tests/scenario_tet10.rs`). One lead: the
-//! mesher puts membrane shells (dura) on the brain–skull interface, whose faces' mid-edge
-//! nodes are tied (linear), so the quadratic brain's boundary layer is constrained.
+//! element quadratic ("all"), each run's momentum against the impulse, and a probe: the
+//! sensors' tracker reading against the solver's own element stresses −tr σ / 3 after
+//! stepping the same case by hand. Last measured (element size 6 mm, 1 thread, 1764
+//! elements): from 40 µs on, linear 0.99–1.07, quadratic 0.64–0.69 (0.65–0.69 with
+//! `--no-membranes`, so not the tied mid-edge nodes under the dura shells); both momenta
+//! equal the impulse to 0.3 %; the tracker reads exactly the solver's −tr σ / 3 on both
+//! meshes, and the hand-stepped run equals the runner's. Both are discretisations of the
+//! same problem, so the quadratic brain carrying two thirds of the quasi-static pressure
+//! gradient is an open question for the tet10 element (`solver::tet10`), not for the runner
+//! or the tracker.
 //!
-//! `cargo run --release --example tet10_brain_pressure [element size in mm]`
+//! `cargo run --release --example tet10_brain_pressure [element size in mm] [--no-membranes]`
+//! (`--no-membranes`: no shells, hence no tied mid-edge nodes on the interface).
 
 use std::path::Path;
 
@@ -28,7 +31,7 @@ use headmodel::image::{axis_aligned_affine, write_labels, LabelVolume, Volume};
 use headmodel::mesh::{MeshMethod, MeshOptions};
 use headmodel::scenario::config::{HeadSource, LoadSpec, OutputSpec, SensorSpec, ThresholdSpec};
 use headmodel::scenario::history::read_csv;
-use headmodel::scenario::{run, RunOptions, ScenarioConfig};
+use headmodel::scenario::{run, Case, RunOptions, ScenarioConfig};
 
 const MM: f64 = 1e-3;
 const N: usize = 44;
@@ -38,10 +41,12 @@ const T: f64 = 0.2e-3;
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let h: f64 = std::env::args()
         .nth(1)
+        .filter(|a| !a.starts_with("--"))
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(6.0)
         * MM;
+    let no_membranes = std::env::args().any(|a| a == "--no-membranes");
     let dir = tempfile::tempdir()?;
     let labels = dir.path().join("ball.nii.gz");
     write_ball(&labels)?;
@@ -53,6 +58,9 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let mut mesh = MeshOptions::with_element_size(h);
         mesh.method = MeshMethod::Tet;
         mesh.quadratic = quadratic;
+        if no_membranes {
+            mesh.membranes = Some(Vec::new());
+        }
         let sensor = |n: &str, dy: f64| SensorSpec {
             name: n.into(),
             position: [c, c + dy * MM, c],
@@ -100,6 +108,42 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             -s.momentum[1],
             j
         );
+        // Probe: the sensors' tracker reading against the solver's own element stresses
+        // −tr σ / 3 (same weights) after stepping the same case to the end time.
+        let mut case = Case::prepare(&config)?;
+        let mut scratch = case.model.scratch();
+        let steps = (config.end_time / case.model.dt()).ceil() as u64;
+        let patches = case.patches.clone();
+        case.model
+            .run(&mut case.state, &mut scratch, steps, |t, f| {
+                patches.iter().for_each(|p| p.apply(t, f))
+            })?;
+        case.tracker.update(&case.model, &case.state, &scratch)?;
+        let read = case.sensors.pressures(&case.tracker)?;
+        let m = case.model.mesh();
+        let (nh, nt) = (m.hex.len(), m.tet.len());
+        for (l, r) in case.sensors.sensors().iter().zip(&read) {
+            let p: f64 = l
+                .weights
+                .iter()
+                .map(|&(_, e, w)| {
+                    let e = e as usize;
+                    let st = if e < nh {
+                        scratch.hex_stress(e)
+                    } else if e < nh + nt {
+                        scratch.tet_stress(e - nh)
+                    } else {
+                        scratch.tet10_stress(e - nh - nt)
+                    };
+                    -w * (st[0] + st[1] + st[2]) / 3.0
+                })
+                .sum();
+            println!(
+                "  probe {} at t = {:.1} µs: tracker {r:.0} Pa, solver −tr σ/3 {p:.0} Pa",
+                l.sensor.name,
+                case.state.time() * 1e6
+            );
+        }
         let (_, rows) = read_csv(&out.join("sensors.csv"))?;
         for r in rows.iter().skip(1) {
             let a = F0 * (pi * r[0] / T).sin() / s.mass;
