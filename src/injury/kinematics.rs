@@ -104,33 +104,38 @@ impl SkullKinematics {
         })
     }
 
-    /// The nodes of the solid elements whose structure id (`structure[e]`, solver order)
-    /// is one of `keys` of `table`. Errors: an unknown key, no such element.
+    /// The nodes of the solid elements whose structure id (`structure[e]`, solver order:
+    /// hexahedra, tetrahedra, quadratic tetrahedra, e.g. [`crate::solver::solver_structure`])
+    /// is one of `keys` of `table`: the 8 of a hexahedron, the 4 of a tetrahedron, all 10
+    /// of a quadratic tetrahedron. Errors: a structure slice not one per solid element, an
+    /// unknown key, no such element.
     pub fn from_structures<S: AsRef<str>>(
         model: &Model,
         structure: &[u8],
         table: &StructureTable,
         keys: &[S],
     ) -> Result<Self, InjuryError> {
-        let sel = super::Selection::by_structure(structure, table, keys)?;
         let mesh = model.mesh();
-        let nh = mesh.hex.len();
+        if structure.len() != mesh.solid_count() {
+            return Err(InjuryError::Mismatch {
+                what: "structure ids".into(),
+                reason: format!(
+                    "{} entries for a model of {} solid elements",
+                    structure.len(),
+                    mesh.solid_count()
+                ),
+            });
+        }
+        let sel = super::Selection::by_structure(structure, table, keys)?;
+        let linear = mesh.hex.len() + mesh.tet.len();
         let mut nodes = Vec::new();
         for &e in sel.elements() {
             let e = e as usize;
-            if e < nh {
-                nodes.extend_from_slice(&mesh.hex[e]);
-            } else if let Some(t) = mesh.tet.get(e - nh) {
-                nodes.extend_from_slice(t);
+            if e < linear {
+                nodes.extend_from_slice(mesh.solid_corners(e));
             } else {
-                return Err(InjuryError::Mismatch {
-                    what: "structure ids".into(),
-                    reason: format!(
-                        "{} entries for a model of {} solid elements",
-                        structure.len(),
-                        nh + mesh.tet.len()
-                    ),
-                });
+                // All 10 nodes: the mid-edge nodes carry 8/9 of the lumped mass.
+                nodes.extend_from_slice(&mesh.tet10[e - linear]);
             }
         }
         Self::new(model, nodes)
@@ -424,6 +429,59 @@ mod tests {
         assert!(hic(&[0.0, 1e-3], &[1.0, 1.0], 0.0).is_err());
         // Negative only: HIC 0.
         assert_eq!(hic(&[0.0, 1e-3], &[-5.0, -5.0], 0.015).unwrap().value, 0.0);
+    }
+
+    #[test]
+    fn structures_of_a_mixed_mesh_take_every_node_of_their_quadratic_elements() {
+        // Two Kuhn-split cubes: the first cube's 6 tetrahedra quadratic and "skull", the
+        // second's linear and "scalp". The skull probe holds every node of its tet10s
+        // (mid-edge ones included), none of the scalp's own nodes, and their whole mass.
+        let n = [2, 1, 1];
+        let x = block::nodes(n, [0.02, 0.01, 0.01]);
+        let tet = block::tetrahedra(n);
+        let first = |e: usize| {
+            let c: [f64; 3] = std::array::from_fn(|k| {
+                tet[e].iter().map(|&i| x[i as usize][k]).sum::<f64>() / 4.0
+            });
+            c[0] < 0.01
+        };
+        let mixed = block::tet4_to_mixed(&x, &tet, first);
+        let mesh = Mesh {
+            nodes: mixed.nodes.clone(),
+            tet_material: vec![0; mixed.tet.len()],
+            tet: mixed.tet.clone(),
+            tet10_material: vec![0; mixed.tet10.len()],
+            tet10: mixed.tet10.clone(),
+            ties: mixed.ties.clone(),
+            ..Mesh::default()
+        };
+        let model = Model::new(
+            mesh,
+            vec![crate::material::Solid::LinearElastic(
+                crate::material::viscoelastic::Viscoelastic::new(
+                    crate::material::linear::LinearElastic::new("t", 1e6, 0.3, 1000.0).unwrap(),
+                    Default::default(),
+                ),
+            )],
+            SolverConfig::default(),
+        )
+        .unwrap();
+        let table = StructureTable::default_table();
+        let id = |k: &str| table.by_key(k).unwrap().id;
+        let (skull, scalp) = (id("skull_table"), id("skin"));
+        let structure: Vec<u8> = (0..model.mesh().solid_count())
+            .map(|e| if e < mixed.tet.len() { scalp } else { skull })
+            .collect();
+        let k = SkullKinematics::skull(&model, &structure, &table).unwrap();
+        let mut want: Vec<u32> = mixed.tet10.iter().flatten().copied().collect();
+        want.sort_unstable();
+        want.dedup();
+        assert_eq!(want.len(), 27, "3 × 3 × 3 nodes of a quadratic cube");
+        assert_eq!(k.nodes(), &want[..]);
+        let m: f64 = want.iter().map(|&i| model.mass()[i as usize]).sum();
+        assert!((k.mass() - m).abs() < 1e-15 * m && m > 0.0);
+        // A structure slice of the mesher's length (not one per solver element) is refused.
+        assert!(SkullKinematics::skull(&model, &structure[1..], &table).is_err());
     }
 
     #[test]

@@ -35,7 +35,7 @@ use super::ScenarioError;
 use crate::anatomy::{default_head, StructureTable};
 use crate::image::{read_labels, LabelVolume};
 use crate::injury::kinematics::{hic, STANDARD_GRAVITY};
-use crate::injury::kinematics::{SkullKinematics, SkullSample, SKULL_KEYS};
+use crate::injury::kinematics::{SkullKinematics, SkullSample};
 use crate::injury::sensors::{default_sensors, Sensor, SensorSet};
 use crate::injury::{
     Criterion, Field, InjurySummary, InjuryTracker, Selection, Thresholds, TrackerOptions,
@@ -353,7 +353,7 @@ impl Case {
         };
         let sensors = SensorSet::locate(sensor_specs, model.mesh(), &selection)?;
         let tracker = InjuryTracker::new(&model, selection, options)?;
-        let kinematics = skull_kinematics(&model, &sstruct, &table)?;
+        let kinematics = SkullKinematics::skull(&model, &sstruct, &table)?;
         Ok(Self {
             config: config.clone(),
             table,
@@ -374,36 +374,6 @@ impl Case {
             mass,
         })
     }
-}
-
-/// The skull's centre-of-mass probe ([`SKULL_KEYS`]) over every node of the skull's solver
-/// elements (`structure` in solver order): the 8 of a hexahedron, the 4 of a tetrahedron,
-/// all 10 of a quadratic tetrahedron (its mid-edge nodes carry 8/9 of its lumped mass).
-fn skull_kinematics(
-    model: &Model,
-    structure: &[u8],
-    table: &StructureTable,
-) -> Result<SkullKinematics, ScenarioError> {
-    let mesh = model.mesh();
-    if structure.len() != mesh.solid_count() {
-        return Err(ScenarioError::Internal(format!(
-            "{} structure ids for {} solver elements",
-            structure.len(),
-            mesh.solid_count()
-        )));
-    }
-    let sel = Selection::by_structure(structure, table, &SKULL_KEYS)?;
-    let linear = mesh.hex.len() + mesh.tet.len();
-    let mut nodes = Vec::new();
-    for &e in sel.elements() {
-        let e = e as usize;
-        if e < linear {
-            nodes.extend_from_slice(mesh.solid_corners(e));
-        } else {
-            nodes.extend_from_slice(&mesh.tet10[e - linear]);
-        }
-    }
-    Ok(SkullKinematics::new(model, nodes)?)
 }
 
 /// The nodes that can touch the impactor: every exterior facet's corners and, on a
