@@ -57,7 +57,7 @@ fn yvv_q(sigma: f64) -> f64 {
 
 /// One axis of the Gaussian: recursive for `sigma ≥ IIR_MIN_SIGMA_VOXELS`, FIR below.
 #[derive(Clone)]
-enum Kernel1d {
+pub(crate) enum Kernel1d {
     Iir { b: f64, a: [f64; 3], pad: usize },
     Fir { taps: Vec<f64> },
 }
@@ -85,8 +85,19 @@ impl Kernel1d {
         }
     }
 
+    /// The kernel [`gaussian`] applies along an axis of `n` voxels of spacing `spacing_m`
+    /// for `sigma_m` (σ = `sigma_m / spacing_m` voxels), or `None` where it leaves that axis
+    /// as it is (`sigma_m = 0`, σ < 10⁻³ voxel, or a single voxel).
+    pub(crate) fn for_axis(sigma_m: f64, spacing_m: f64, n: usize) -> Option<Self> {
+        let sigma = sigma_m / spacing_m;
+        if sigma_m == 0.0 || sigma < 1e-3 || n == 1 {
+            return None;
+        }
+        Some(Kernel1d::new(sigma))
+    }
+
     /// Filter `line` in place with replicate (constant-extension) boundaries.
-    fn apply(&self, line: &mut [f32], buf: &mut Vec<f64>) {
+    pub(crate) fn apply(&self, line: &mut [f32], buf: &mut Vec<f64>) {
         let n = line.len();
         match self {
             Kernel1d::Iir { b, a, pad } => {
@@ -135,6 +146,93 @@ impl Kernel1d {
     }
 }
 
+impl Kernel1d {
+    /// [`Kernel1d::apply`] on each of the `lanes` interleaved lines of `data`: line `l` is
+    /// `data[t·lanes + l]`, `t = 0..data.len()/lanes`. The same arithmetic, in the same
+    /// order, per line as [`Kernel1d::apply`], so the result is bit-identical to filtering
+    /// each line alone; running across lanes (blocks of [`LANE_BLOCK`]) lets the compiler
+    /// vectorise what is one latency-bound recursion per line. `buf` is scratch.
+    pub(crate) fn apply_lanes(&self, data: &mut [f32], lanes: usize, buf: &mut Vec<f64>) {
+        if lanes == 0 || data.is_empty() {
+            return;
+        }
+        debug_assert_eq!(data.len() % lanes, 0);
+        let n = data.len() / lanes;
+        for l0 in (0..lanes).step_by(LANE_BLOCK) {
+            let bw = LANE_BLOCK.min(lanes - l0);
+            match self {
+                Kernel1d::Iir { b, a, pad } => {
+                    let nb = n + pad;
+                    buf.clear();
+                    buf.resize(nb * bw, 0.0);
+                    let mut w1 = [0.0f64; LANE_BLOCK];
+                    for (s, &x) in w1.iter_mut().zip(&data[l0..l0 + bw]) {
+                        *s = x as f64;
+                    }
+                    let (mut w2, mut w3) = (w1, w1);
+                    for t in 0..nb {
+                        let r = t.min(n - 1) * lanes + l0;
+                        let row = &data[r..r + bw];
+                        let out = &mut buf[t * bw..(t + 1) * bw];
+                        for l in 0..bw {
+                            let w = b * row[l] as f64 + a[0] * w1[l] + a[1] * w2[l] + a[2] * w3[l];
+                            out[l] = w;
+                            w3[l] = w2[l];
+                            w2[l] = w1[l];
+                            w1[l] = w;
+                        }
+                    }
+                    let mut y1 = [0.0f64; LANE_BLOCK];
+                    y1[..bw].copy_from_slice(&buf[(nb - 1) * bw..nb * bw]);
+                    let (mut y2, mut y3) = (y1, y1);
+                    for t in (0..nb).rev() {
+                        let inp = &buf[t * bw..(t + 1) * bw];
+                        for l in 0..bw {
+                            let y = b * inp[l] + a[0] * y1[l] + a[1] * y2[l] + a[2] * y3[l];
+                            y3[l] = y2[l];
+                            y2[l] = y1[l];
+                            y1[l] = y;
+                        }
+                        if t < n {
+                            let o = &mut data[t * lanes + l0..t * lanes + l0 + bw];
+                            for (o, &y) in o.iter_mut().zip(&y1[..bw]) {
+                                *o = y as f32;
+                            }
+                        }
+                    }
+                }
+                Kernel1d::Fir { taps } => {
+                    let r = taps.len() / 2;
+                    buf.clear();
+                    for t in 0..n {
+                        buf.extend(data[t * lanes + l0..t * lanes + l0 + bw].iter().map(|&x| x as f64));
+                    }
+                    let mut acc = [0.0f64; LANE_BLOCK];
+                    for t in 0..n {
+                        // `Sum for f64` folds from −0.0; so does this, tap by tap in order.
+                        acc[..bw].fill(-0.0);
+                        for (k, &wk) in taps.iter().enumerate() {
+                            let src = (t + k).saturating_sub(r).min(n - 1);
+                            let x = &buf[src * bw..(src + 1) * bw];
+                            for l in 0..bw {
+                                acc[l] += x[l] * wk;
+                            }
+                        }
+                        let o = &mut data[t * lanes + l0..t * lanes + l0 + bw];
+                        for (o, &v) in o.iter_mut().zip(&acc[..bw]) {
+                            *o = v as f32;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Lines filtered together by [`Kernel1d::apply_lanes`] (its scratch is `(n + pad) ×` this
+/// many `f64`).
+pub(crate) const LANE_BLOCK: usize = 32;
+
 /// Gaussian smoothing with standard deviation `sigma_m` (metres, isotropic in world space:
 /// `sigma_m / s_a` voxels along axis `a`), separable along the three axes.
 ///
@@ -181,12 +279,10 @@ pub(crate) fn gaussian_in_place(img: &mut GreyVolume, sigma_m: f64) {
     }
     let dims = img.dims();
     let s = img.spacing();
-    for (axis, sa) in s.iter().enumerate() {
-        let sigma = sigma_m / sa;
-        if sigma < 1e-3 || dims[axis] == 1 {
+    for (axis, &sa) in s.iter().enumerate() {
+        let Some(k) = Kernel1d::for_axis(sigma_m, sa, dims[axis]) else {
             continue;
-        }
-        let k = Kernel1d::new(sigma);
+        };
         for_each_line(img.data_mut(), dims, axis, Vec::new, |buf, line| {
             k.apply(line, buf)
         });

@@ -23,8 +23,8 @@ use nalgebra::{Matrix4, Vector4};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::filters::{check_sigma, gaussian_in_place};
-use crate::image::{axis_aligned_affine, ImageError, LabelVolume, Mask, Volume};
+use super::filters::{check_sigma, Kernel1d};
+use crate::image::{ImageError, LabelVolume, Mask, Volume};
 
 /// The mask of voxels labelled `id`.
 pub fn label_mask<T: Copy + PartialEq>(labels: &Volume<T>, id: T) -> Mask {
@@ -217,26 +217,33 @@ impl AxisMap {
     }
 }
 
-/// A smoothed indicator on its padded bounding box `[lo, hi]` (old grid).
+/// A smoothed indicator, known only where the target grid samples it: on the old-grid
+/// indices `idx[a]` (ascending) of each axis that trilinear sampling of the target voxels
+/// `t ∈ range[a]` reads, stored `data[(iy·|idx_z| + iz)·|idx_x| + ix]`.
 struct Crop {
-    lo: [usize; 3],
-    dims: [usize; 3],
+    /// Target index range `[start, end)` per axis whose samples lie in the padded box.
+    range: [(usize, usize); 3],
+    /// Per axis and target `t` (offset by `range[a].0`): positions in `idx[a]` of the old
+    /// indices `i0`, `i1` of the [`AxisMap`].
+    pos: [Vec<[u32; 2]>; 3],
+    /// Lengths of the needed index lists `idx[a]`.
+    n: [usize; 3],
     data: Vec<f32>,
 }
 
 impl Crop {
+    /// Trilinear sample at target voxel `t` (inside `range`), the same arithmetic as on
+    /// the full smoothed box.
     #[inline]
     fn sample(&self, maps: &[AxisMap; 3], t: [usize; 3]) -> f32 {
-        let [nx, ny, _] = self.dims;
-        let x0 = maps[0].i0[t[0]] - self.lo[0];
-        let x1 = maps[0].i1[t[0]] - self.lo[0];
-        let y0 = maps[1].i0[t[1]] - self.lo[1];
-        let y1 = maps[1].i1[t[1]] - self.lo[1];
-        let z0 = maps[2].i0[t[2]] - self.lo[2];
-        let z1 = maps[2].i1[t[2]] - self.lo[2];
+        let [nx, _, nz] = self.n;
+        let [px, py, pz] = [0, 1, 2].map(|a| self.pos[a][t[a] - self.range[a].0]);
+        let [x0, x1] = px.map(|p| p as usize);
+        let [y0, y1] = py.map(|p| p as usize);
+        let [z0, z1] = pz.map(|p| p as usize);
         let (fx, fy, fz) = (maps[0].f[t[0]], maps[1].f[t[1]], maps[2].f[t[2]]);
         let d = &self.data;
-        let at = |x: usize, y: usize, z: usize| d[x + nx * (y + ny * z)];
+        let at = |x: usize, y: usize, z: usize| d[x + nx * (z + nz * y)];
         let lerp = |a: f32, b: f32, w: f32| a + w * (b - a);
         let c00 = lerp(at(x0, y0, z0), at(x1, y0, z0), fx);
         let c10 = lerp(at(x0, y1, z0), at(x1, y1, z0), fx);
@@ -269,10 +276,14 @@ fn label_stats(labels: &LabelVolume) -> ([usize; 256], Vec<[[usize; 3]; 2]>) {
     (counts, bbox)
 }
 
-/// The indicator of `l` smoothed by `sigma_m` on its bounding box padded for the filter.
-fn smoothed_crop(labels: &LabelVolume, l: u8, bbox: [[usize; 3]; 2], sigma_m: f64) -> Crop {
-    let dims = labels.dims();
-    let s = labels.spacing();
+/// The padded box `[lo, hi]` (old grid, inclusive) on which the indicator of a label with
+/// bounding box `bbox` is smoothed: `⌈6σ/s_a⌉ + 5` voxels of margin, clipped to the grid.
+fn padded_box(
+    dims: [usize; 3],
+    s: [f64; 3],
+    bbox: [[usize; 3]; 2],
+    sigma_m: f64,
+) -> ([usize; 3], [usize; 3]) {
     let mut lo = [0; 3];
     let mut hi = [0; 3];
     for a in 0..3 {
@@ -280,27 +291,125 @@ fn smoothed_crop(labels: &LabelVolume, l: u8, bbox: [[usize; 3]; 2], sigma_m: f6
         lo[a] = bbox[0][a].saturating_sub(pad);
         hi[a] = (bbox[1][a] + pad).min(dims[a] - 1);
     }
-    let cd = [hi[0] + 1 - lo[0], hi[1] + 1 - lo[1], hi[2] + 1 - lo[2]];
-    let mut data = vec![0.0f32; cd[0] * cd[1] * cd[2]];
+    (lo, hi)
+}
+
+/// The indicator of `l` smoothed by `sigma_m` on its padded box ([`padded_box`]), evaluated
+/// only where the target grid of `maps` samples it; `None` when no target voxel samples
+/// the box.
+///
+/// The Gaussian is separable and its passes run x, then y, then z, each on whole lines of
+/// the box as [`gaussian`](super::gaussian) does, so each value is bit-identical to
+/// smoothing the whole box; but the y pass runs only on the x-columns that sampling reads
+/// (`idx_x`, about `2 n'_x` of `n_x` when downsampling), and the z pass only on the
+/// `(idx_x, idx_y)` columns, so the cost is about `N_box (1 + 2/r + 4/r²)` line-filter
+/// steps for a downsampling ratio `r ≥ 2` instead of `3 N_box`. Lines of the indicator with
+/// no voxel of `l` are zero and skipped (the filter maps zeros to zeros exactly). The y and
+/// z passes filter whole rows of lines at once ([`Kernel1d::apply_lanes`]). z-slices (x and
+/// y passes) and y-rows (z pass) run in parallel, each value computed by one task.
+fn smoothed_samples(
+    labels: &LabelVolume,
+    l: u8,
+    bbox: [[usize; 3]; 2],
+    sigma_m: f64,
+    maps: &[AxisMap; 3],
+) -> Option<Crop> {
+    let dims = labels.dims();
+    let s = labels.spacing();
+    let (lo, hi) = padded_box(dims, s, bbox, sigma_m);
+    let range = [0, 1, 2].map(|a| maps[a].range(lo[a], hi[a]));
+    if range.iter().any(|r| r.1 <= r.0) {
+        return None;
+    }
+    // The old indices sampling reads (relative to `lo`), and each target's positions in them.
+    let mut idx: [Vec<usize>; 3] = Default::default();
+    let mut pos: [Vec<[u32; 2]>; 3] = Default::default();
+    for a in 0..3 {
+        let (t0, t1) = range[a];
+        let m = &maps[a];
+        let mut v: Vec<usize> = (t0..t1)
+            .flat_map(|t| [m.i0[t] - lo[a], m.i1[t] - lo[a]])
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        let find = |i: usize| v.binary_search(&i).expect("a sampled index") as u32;
+        pos[a] = (t0..t1)
+            .map(|t| [find(m.i0[t] - lo[a]), find(m.i1[t] - lo[a])])
+            .collect();
+        idx[a] = v;
+    }
+    let cd = [0, 1, 2].map(|a| hi[a] + 1 - lo[a]);
+    let n = [idx[0].len(), idx[1].len(), idx[2].len()];
+    let k = [0, 1, 2].map(|a| Kernel1d::for_axis(sigma_m, s[a], cd[a]));
     let src = labels.data();
-    for z in 0..cd[2] {
-        for y in 0..cd[1] {
-            let base = lo[0] + dims[0] * (lo[1] + y + dims[1] * (lo[2] + z));
-            let row = &src[base..base + cd[0]];
-            let dst = &mut data[cd[0] * (y + cd[1] * z)..cd[0] * (y + 1 + cd[1] * z)];
-            for (o, &v) in dst.iter_mut().zip(row) {
-                *o = if v == l { 1.0 } else { 0.0 };
+    // x and y passes per z-slice: `b[(z·n_y + iy)·n_x + ix]`.
+    let mut b = vec![0.0f32; cd[2] * n[1] * n[0]];
+    b.par_chunks_mut(n[1] * n[0]).enumerate().for_each_init(
+        || {
+            (
+                vec![0.0f32; cd[0]],
+                vec![0.0f32; cd[1] * n[0]],
+                Vec::<f64>::new(),
+            )
+        },
+        |(line, slab, buf), (z, out)| {
+            slab.fill(0.0);
+            let mut any = false;
+            for y in 0..cd[1] {
+                let base = lo[0] + dims[0] * (lo[1] + y + dims[1] * (lo[2] + z));
+                let row = &src[base..base + cd[0]];
+                if !row.contains(&l) {
+                    continue;
+                }
+                any = true;
+                for (o, &v) in line.iter_mut().zip(row) {
+                    *o = if v == l { 1.0 } else { 0.0 };
+                }
+                if let Some(kx) = &k[0] {
+                    kx.apply(line, buf);
+                }
+                let dst = &mut slab[y * n[0]..(y + 1) * n[0]];
+                for (o, &i) in dst.iter_mut().zip(&idx[0]) {
+                    *o = line[i];
+                }
             }
-        }
-    }
-    let mut vol = Volume::from_vec(cd, axis_aligned_affine(s, [0.0; 3]), data)
-        .expect("crop dims are non-zero and the spacing is that of a valid grid");
-    gaussian_in_place(&mut vol, sigma_m);
-    Crop {
-        lo,
-        dims: cd,
-        data: vol.into_data(),
-    }
+            if !any {
+                return;
+            }
+            if let Some(ky) = &k[1] {
+                ky.apply_lanes(slab, n[0], buf);
+            }
+            for (iy, &y) in idx[1].iter().enumerate() {
+                out[iy * n[0]..(iy + 1) * n[0]].copy_from_slice(&slab[y * n[0]..(y + 1) * n[0]]);
+            }
+        },
+    );
+    // z pass per sampled y: `data[(iy·n_z + iz)·n_x + ix]`.
+    let mut data = vec![0.0f32; n[1] * n[2] * n[0]];
+    data.par_chunks_mut(n[2] * n[0]).enumerate().for_each_init(
+        || (vec![0.0f32; cd[2] * n[0]], Vec::<f64>::new()),
+        |(col, buf), (iy, out)| {
+            for z in 0..cd[2] {
+                let r = (z * n[1] + iy) * n[0];
+                col[z * n[0]..(z + 1) * n[0]].copy_from_slice(&b[r..r + n[0]]);
+            }
+            if col.iter().all(|&v| v == 0.0) {
+                return;
+            }
+            if let Some(kz) = &k[2] {
+                kz.apply_lanes(col, n[0], buf);
+            }
+            for (iz, &z) in idx[2].iter().enumerate() {
+                out[iz * n[0]..(iz + 1) * n[0]].copy_from_slice(&col[z * n[0]..(z + 1) * n[0]]);
+            }
+        },
+    );
+    Some(Crop {
+        range,
+        pos,
+        n,
+        data,
+    })
 }
 
 /// The per-label arg-max on the target grid described by `maps`; returns the target labels
@@ -318,15 +427,14 @@ fn relabel(
     let nxy = dims[0] * dims[1];
     let mut best_val = vec![f32::NEG_INFINITY; n];
     let mut best_lab = vec![0u8; n];
-    let ranges = |crop: &Crop| -> [(usize, usize); 3] {
-        [0, 1, 2].map(|a| maps[a].range(crop.lo[a], crop.lo[a] + crop.dims[a] - 1))
-    };
     for l in 0..=255u8 {
         if counts[l as usize] == 0 {
             continue;
         }
-        let crop = smoothed_crop(labels, l, bbox[l as usize], sigma_m);
-        let r = ranges(&crop);
+        let Some(crop) = smoothed_samples(labels, l, bbox[l as usize], sigma_m, maps) else {
+            continue;
+        };
+        let r = crop.range;
         best_val
             .par_chunks_mut(nxy)
             .zip(best_lab.par_chunks_mut(nxy))
@@ -363,12 +471,11 @@ fn relabel(
         if taken.is_empty() {
             taken = vec![false; n];
         }
-        let crop = smoothed_crop(labels, l, bbox[l as usize], sigma_m);
-        let r = ranges(&crop);
-        let bd = [r[0].1 - r[0].0, r[1].1 - r[1].0, r[2].1 - r[2].0];
-        if bd.contains(&0) {
+        let Some(crop) = smoothed_samples(labels, l, bbox[l as usize], sigma_m, maps) else {
             continue;
-        }
+        };
+        let r = crop.range;
+        let bd = [r[0].1 - r[0].0, r[1].1 - r[1].0, r[2].1 - r[2].0];
         let mut vals = Vec::with_capacity(bd[0] * bd[1] * bd[2]);
         for k in r[2].0..r[2].1 {
             for j in r[1].0..r[1].1 {
