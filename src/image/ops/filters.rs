@@ -162,40 +162,43 @@ impl Kernel1d {
             let bw = LANE_BLOCK.min(lanes - l0);
             match self {
                 Kernel1d::Iir { b, a, pad } => {
+                    // Rows of `buf` (each `bw` lanes): 3 of initial state x[0], then w[t]
+                    // for t = 0..n+pad, then 3 of the anti-causal initial state; the
+                    // anti-causal pass overwrites w[t] by y[t] going backwards.
                     let nb = n + pad;
                     buf.clear();
-                    buf.resize(nb * bw, 0.0);
-                    let mut w1 = [0.0f64; LANE_BLOCK];
-                    for (s, &x) in w1.iter_mut().zip(&data[l0..l0 + bw]) {
-                        *s = x as f64;
+                    buf.resize((nb + 6) * bw, 0.0);
+                    for r in 0..3 {
+                        for (o, &x) in buf[r * bw..(r + 1) * bw].iter_mut().zip(&data[l0..l0 + bw])
+                        {
+                            *o = x as f64;
+                        }
                     }
-                    let (mut w2, mut w3) = (w1, w1);
                     for t in 0..nb {
                         let r = t.min(n - 1) * lanes + l0;
                         let row = &data[r..r + bw];
-                        let out = &mut buf[t * bw..(t + 1) * bw];
+                        let (past, now) = buf.split_at_mut((t + 3) * bw);
+                        let (w3, rest) = past[t * bw..].split_at(bw);
+                        let (w2, w1) = rest.split_at(bw);
                         for l in 0..bw {
-                            let w = b * row[l] as f64 + a[0] * w1[l] + a[1] * w2[l] + a[2] * w3[l];
-                            out[l] = w;
-                            w3[l] = w2[l];
-                            w2[l] = w1[l];
-                            w1[l] = w;
+                            now[l] = b * row[l] as f64 + a[0] * w1[l] + a[1] * w2[l] + a[2] * w3[l];
                         }
                     }
-                    let mut y1 = [0.0f64; LANE_BLOCK];
-                    y1[..bw].copy_from_slice(&buf[(nb - 1) * bw..nb * bw]);
-                    let (mut y2, mut y3) = (y1, y1);
+                    let (body, tail) = buf.split_at_mut((nb + 3) * bw);
+                    let wl = &body[(nb + 2) * bw..];
+                    for r in 0..3 {
+                        tail[r * bw..(r + 1) * bw].copy_from_slice(wl);
+                    }
                     for t in (0..nb).rev() {
-                        let inp = &buf[t * bw..(t + 1) * bw];
+                        let (now, future) = buf[(t + 3) * bw..(t + 7) * bw].split_at_mut(bw);
+                        let (y1, rest) = future.split_at(bw);
+                        let (y2, y3) = rest.split_at(bw);
                         for l in 0..bw {
-                            let y = b * inp[l] + a[0] * y1[l] + a[1] * y2[l] + a[2] * y3[l];
-                            y3[l] = y2[l];
-                            y2[l] = y1[l];
-                            y1[l] = y;
+                            now[l] = b * now[l] + a[0] * y1[l] + a[1] * y2[l] + a[2] * y3[l];
                         }
                         if t < n {
                             let o = &mut data[t * lanes + l0..t * lanes + l0 + bw];
-                            for (o, &y) in o.iter_mut().zip(&y1[..bw]) {
+                            for (o, &y) in o.iter_mut().zip(now.iter()) {
                                 *o = y as f32;
                             }
                         }
@@ -205,7 +208,11 @@ impl Kernel1d {
                     let r = taps.len() / 2;
                     buf.clear();
                     for t in 0..n {
-                        buf.extend(data[t * lanes + l0..t * lanes + l0 + bw].iter().map(|&x| x as f64));
+                        buf.extend(
+                            data[t * lanes + l0..t * lanes + l0 + bw]
+                                .iter()
+                                .map(|&x| x as f64),
+                        );
                     }
                     let mut acc = [0.0f64; LANE_BLOCK];
                     for t in 0..n {
@@ -500,6 +507,59 @@ mod tests {
             }
         }
         (mass, var.map(|x| x / mass))
+    }
+
+    #[test]
+    fn lanes_filter_bit_identically_to_single_lines() {
+        // FIR (σ < 2 voxels) and recursive kernels; lane counts below, at and above a
+        // block, not multiples of it; lines of 1 to 70 samples (shorter than the padding).
+        let mut rng = Rng(7);
+        for &sigma in &[0.3, 1.3, 1.999, 2.0, 5.5] {
+            let k = Kernel1d::new(sigma);
+            for &lanes in &[1, 5, LANE_BLOCK, LANE_BLOCK + 7, 3 * LANE_BLOCK + 1] {
+                for &n in &[1, 2, 17, 70] {
+                    let data: Vec<f32> = (0..n * lanes)
+                        .map(|_| {
+                            let u = rng.uniform();
+                            // Mostly 0/1 like an indicator, some grey values.
+                            if u < 0.4 {
+                                0.0
+                            } else if u < 0.8 {
+                                1.0
+                            } else {
+                                (u * 3.0 - 1.0) as f32
+                            }
+                        })
+                        .collect();
+                    let mut together = data.clone();
+                    let mut buf = Vec::new();
+                    k.apply_lanes(&mut together, lanes, &mut buf);
+                    for l in 0..lanes {
+                        let mut line: Vec<f32> = (0..n).map(|t| data[t * lanes + l]).collect();
+                        k.apply(&mut line, &mut buf);
+                        for t in 0..n {
+                            assert_eq!(
+                                together[t * lanes + l].to_bits(),
+                                line[t].to_bits(),
+                                "σ {sigma}, {lanes} lanes, n {n}: lane {l} sample {t}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // The per-axis kernel choice of `gaussian`.
+        assert!(Kernel1d::for_axis(0.0, 1e-3, 10).is_none());
+        assert!(Kernel1d::for_axis(1e-3, 1e-3, 1).is_none());
+        assert!(Kernel1d::for_axis(1e-7, 1e-3, 10).is_none());
+        assert!(matches!(
+            Kernel1d::for_axis(1e-3, 1e-3, 10),
+            Some(Kernel1d::Fir { .. })
+        ));
+        assert!(matches!(
+            Kernel1d::for_axis(4e-3, 1e-3, 10),
+            Some(Kernel1d::Iir { .. })
+        ));
     }
 
     #[test]

@@ -17,13 +17,17 @@
 //! one smoothed indicator, never one volume per label. Each indicator is smoothed only on
 //! its bounding box grown by `⌈6σ/s_a⌉ + 5` voxels (beyond which the smoothed indicator is
 //! below the filter's tail, `≈ 10⁻⁴`, and cannot win an arg-max since the smoothed
-//! indicators sum to 1), so the cost is the sum of the labels' padded bounding-box volumes.
+//! indicators sum to 1), and the smoothed indicator is evaluated only on the lines the
+//! target sampling reads (the separable passes run x, y, z; the y pass only on the sampled
+//! x-columns, the z pass only on the sampled (x, y) columns; bit-identical to smoothing the
+//! whole box), so the cost is about the sum of the labels' padded bounding-box volumes
+//! (one pass), plus a fraction `≈ 2/r` of it for a downsampling ratio `r`.
 
 use nalgebra::{Matrix4, Vector4};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::filters::{check_sigma, Kernel1d};
+use super::filters::{check_sigma, Kernel1d, LANE_BLOCK};
 use crate::image::{ImageError, LabelVolume, Mask, Volume};
 
 /// The mask of voxels labelled `id`.
@@ -253,27 +257,48 @@ impl Crop {
     }
 }
 
-/// Voxel counts and bounding boxes of every label.
+/// Voxel counts and bounding boxes of every label (`bbox[l] = [min, max]` voxel index
+/// per axis; `[usize::MAX; 3], [0; 3]` for an absent label). Rows are read as runs of
+/// equal labels; z-slices in parallel, merged by sums and min/max (exact, any order).
 fn label_stats(labels: &LabelVolume) -> ([usize; 256], Vec<[[usize; 3]; 2]>) {
-    let [nx, ny, nz] = labels.dims();
-    let mut counts = [0usize; 256];
-    let mut bbox = vec![[[usize::MAX; 3], [0usize; 3]]; 256];
-    let d = labels.data();
-    for k in 0..nz {
-        for j in 0..ny {
-            let row = &d[nx * (j + ny * k)..nx * (j + ny * k + 1)];
-            for (i, &l) in row.iter().enumerate() {
-                let l = l as usize;
-                counts[l] += 1;
-                let b = &mut bbox[l];
-                for (a, c) in [i, j, k].into_iter().enumerate() {
-                    b[0][a] = b[0][a].min(c);
-                    b[1][a] = b[1][a].max(c);
-                }
+    let [nx, ny, _] = labels.dims();
+    let empty = || ([0usize; 256], vec![[[usize::MAX; 3], [0usize; 3]]; 256]);
+    let merge = |(mut c, mut b): ([usize; 256], Vec<[[usize; 3]; 2]>),
+                 (c2, b2): ([usize; 256], Vec<[[usize; 3]; 2]>)| {
+        for l in 0..256 {
+            c[l] += c2[l];
+            for a in 0..3 {
+                b[l][0][a] = b[l][0][a].min(b2[l][0][a]);
+                b[l][1][a] = b[l][1][a].max(b2[l][1][a]);
             }
         }
-    }
-    (counts, bbox)
+        (c, b)
+    };
+    labels
+        .data()
+        .par_chunks(nx * ny)
+        .enumerate()
+        .fold(empty, |(mut counts, mut bbox), (k, slice)| {
+            for (j, row) in slice.chunks_exact(nx).enumerate() {
+                let mut i = 0;
+                while i < nx {
+                    let l = row[i];
+                    let start = i;
+                    while i < nx && row[i] == l {
+                        i += 1;
+                    }
+                    let l = l as usize;
+                    counts[l] += i - start;
+                    let b = &mut bbox[l];
+                    for (a, (lo, hi)) in [(start, i - 1), (j, j), (k, k)].into_iter().enumerate() {
+                        b[0][a] = b[0][a].min(lo);
+                        b[1][a] = b[1][a].max(hi);
+                    }
+                }
+            }
+            (counts, bbox)
+        })
+        .reduce(empty, merge)
 }
 
 /// The padded box `[lo, hi]` (old grid, inclusive) on which the indicator of a label with
@@ -347,34 +372,41 @@ fn smoothed_samples(
     b.par_chunks_mut(n[1] * n[0]).enumerate().for_each_init(
         || {
             (
-                vec![0.0f32; cd[0]],
+                Vec::<usize>::with_capacity(cd[1]),
+                vec![0.0f32; cd[0] * LANE_BLOCK],
                 vec![0.0f32; cd[1] * n[0]],
                 Vec::<f64>::new(),
             )
         },
-        |(line, slab, buf), (z, out)| {
-            slab.fill(0.0);
-            let mut any = false;
-            for y in 0..cd[1] {
+        |(rows, lanes, slab, buf), (z, out)| {
+            let row_at = |y: usize| {
                 let base = lo[0] + dims[0] * (lo[1] + y + dims[1] * (lo[2] + z));
-                let row = &src[base..base + cd[0]];
-                if !row.contains(&l) {
-                    continue;
-                }
-                any = true;
-                for (o, &v) in line.iter_mut().zip(row) {
-                    *o = if v == l { 1.0 } else { 0.0 };
+                &src[base..base + cd[0]]
+            };
+            rows.clear();
+            rows.extend((0..cd[1]).filter(|&y| row_at(y).contains(&l)));
+            if rows.is_empty() {
+                return;
+            }
+            slab.fill(0.0);
+            // x pass: up to LANE_BLOCK rows at once, transposed to `lanes[x·w + j]`.
+            for group in rows.chunks(LANE_BLOCK) {
+                let w = group.len();
+                let t = &mut lanes[..cd[0] * w];
+                for (j, &y) in group.iter().enumerate() {
+                    for (x, &v) in row_at(y).iter().enumerate() {
+                        t[x * w + j] = if v == l { 1.0 } else { 0.0 };
+                    }
                 }
                 if let Some(kx) = &k[0] {
-                    kx.apply(line, buf);
+                    kx.apply_lanes(t, w, buf);
                 }
-                let dst = &mut slab[y * n[0]..(y + 1) * n[0]];
-                for (o, &i) in dst.iter_mut().zip(&idx[0]) {
-                    *o = line[i];
+                for (j, &y) in group.iter().enumerate() {
+                    let dst = &mut slab[y * n[0]..(y + 1) * n[0]];
+                    for (o, &i) in dst.iter_mut().zip(&idx[0]) {
+                        *o = t[i * w + j];
+                    }
                 }
-            }
-            if !any {
-                return;
             }
             if let Some(ky) = &k[1] {
                 ky.apply_lanes(slab, n[0], buf);
@@ -680,6 +712,7 @@ pub fn resample_labels(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::image::axis_aligned_affine;
 
     fn vol(dims: [usize; 3], s: [f64; 3], f: impl Fn(usize, usize, usize) -> u8) -> LabelVolume {
         let mut v = Volume::new(dims, axis_aligned_affine(s, [0.01, -0.02, 0.03]), 0u8).unwrap();
@@ -691,6 +724,155 @@ mod tests {
             }
         }
         v
+    }
+
+    /// Labels 0..=5 in blobs, a one-voxel sheet and scattered voxels (deterministic).
+    fn phantom(dims: [usize; 3], s: [f64; 3]) -> LabelVolume {
+        let mut rng = super::super::test_util::Rng(11);
+        let noise: Vec<f64> = (0..dims[0] * dims[1] * dims[2])
+            .map(|_| rng.uniform())
+            .collect();
+        vol(dims, s, |i, j, k| {
+            let (x, y, z) = (i as f64, j as f64, k as f64);
+            let r2 = (x - 12.0).powi(2) + (y - 10.0).powi(2) + (z - 9.0).powi(2);
+            if noise[i + dims[0] * (j + dims[1] * k)] < 0.01 {
+                5
+            } else if k == 4 && i > 3 {
+                4
+            } else if r2 < 25.0 {
+                2
+            } else if r2 < 49.0 {
+                3
+            } else if i > 20 {
+                1
+            } else {
+                0
+            }
+        })
+    }
+
+    #[test]
+    fn label_stats_counts_and_boxes() {
+        let v = phantom([29, 23, 19], [1e-3; 3]);
+        let (counts, bbox) = label_stats(&v);
+        let mut c = [0usize; 256];
+        let mut b = vec![[[usize::MAX; 3], [0usize; 3]]; 256];
+        for idx in 0..v.len() {
+            let l = v.data()[idx] as usize;
+            let p = v.coords(idx);
+            c[l] += 1;
+            for a in 0..3 {
+                b[l][0][a] = b[l][0][a].min(p[a]);
+                b[l][1][a] = b[l][1][a].max(p[a]);
+            }
+        }
+        assert_eq!(counts, c);
+        assert_eq!(bbox, b);
+        assert_eq!(bbox[4], [[4, 0, 4], [28, 22, 4]]);
+        assert!(counts[6..].iter().all(|&n| n == 0) && bbox[6][0] == [usize::MAX; 3]);
+    }
+
+    /// The indicator of `l` smoothed on the whole padded box (the definition): the box's
+    /// low corner, dims and values.
+    fn reference_box(
+        labels: &LabelVolume,
+        l: u8,
+        bbox: [[usize; 3]; 2],
+        sigma_m: f64,
+    ) -> ([usize; 3], [usize; 3], Vec<f32>) {
+        let (lo, hi) = padded_box(labels.dims(), labels.spacing(), bbox, sigma_m);
+        let cd = [0, 1, 2].map(|a| hi[a] + 1 - lo[a]);
+        let mut data = vec![0.0f32; cd[0] * cd[1] * cd[2]];
+        for z in 0..cd[2] {
+            for y in 0..cd[1] {
+                for x in 0..cd[0] {
+                    let v = labels.at(lo[0] + x, lo[1] + y, lo[2] + z);
+                    data[x + cd[0] * (y + cd[1] * z)] = if v == l { 1.0 } else { 0.0 };
+                }
+            }
+        }
+        let affine = axis_aligned_affine(labels.spacing(), [0.0; 3]);
+        let mut box_vol = Volume::from_vec(cd, affine, data).unwrap();
+        super::super::filters::gaussian_in_place(&mut box_vol, sigma_m);
+        (lo, cd, box_vol.into_data())
+    }
+
+    /// Trilinear sample of a [`reference_box`] at target voxel `t`.
+    fn reference_sample(
+        (lo, cd, d): &([usize; 3], [usize; 3], Vec<f32>),
+        maps: &[AxisMap; 3],
+        t: [usize; 3],
+    ) -> f32 {
+        let at = |x: usize, y: usize, z: usize| d[x + cd[0] * (y + cd[1] * z)];
+        let lerp = |a: f32, b: f32, w: f32| a + w * (b - a);
+        let [x0, y0, z0] = [0, 1, 2].map(|a| maps[a].i0[t[a]] - lo[a]);
+        let [x1, y1, z1] = [0, 1, 2].map(|a| maps[a].i1[t[a]] - lo[a]);
+        let (fx, fy, fz) = (maps[0].f[t[0]], maps[1].f[t[1]], maps[2].f[t[2]]);
+        let c00 = lerp(at(x0, y0, z0), at(x1, y0, z0), fx);
+        let c10 = lerp(at(x0, y1, z0), at(x1, y1, z0), fx);
+        let c01 = lerp(at(x0, y0, z1), at(x1, y0, z1), fx);
+        let c11 = lerp(at(x0, y1, z1), at(x1, y1, z1), fx);
+        lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
+    }
+
+    #[test]
+    fn sampled_smoothing_is_bit_identical_to_smoothing_the_whole_box() {
+        // Anisotropic 1 × 1.2 × 0.9 mm voxels; same grid, down by 2, 3.3 and 8 mm, up to
+        // 0.6 mm; σ from none through the FIR (< 2 voxels) to the recursion.
+        let s = [1e-3, 1.2e-3, 0.9e-3];
+        let v = phantom([29, 23, 19], s);
+        let dims = v.dims();
+        let (counts, bbox) = label_stats(&v);
+        for (target, sigma_m) in [
+            (None, 1.5e-3),
+            (None, 3e-3),
+            (Some(2e-3), 0.0),
+            (Some(2e-3), 1e-3),
+            (Some(3.3e-3), 1.65e-3),
+            (Some(8e-3), 4e-3),
+            (Some(0.6e-3), 0.6e-3),
+        ] {
+            let maps = [0, 1, 2].map(|a| match target {
+                None => AxisMap::new(dims[a], dims[a], 0.0, 1.0),
+                Some(h) => {
+                    let n = ((dims[a] as f64 * s[a] / h).round() as usize).max(1);
+                    let c = -0.5
+                        + (dims[a] as f64 * s[a] - n as f64 * h) / (2.0 * s[a])
+                        + 0.5 * h / s[a];
+                    AxisMap::new(dims[a], n, c, h / s[a])
+                }
+            });
+            for l in 0..6u8 {
+                assert!(counts[l as usize] > 0, "label {l} is in the phantom");
+                let b = bbox[l as usize];
+                let crop = smoothed_samples(&v, l, b, sigma_m, &maps).expect("sampled");
+                let whole = reference_box(&v, l, b, sigma_m);
+                let mut sampled = 0;
+                for k in crop.range[2].0..crop.range[2].1 {
+                    for j in crop.range[1].0..crop.range[1].1 {
+                        for i in crop.range[0].0..crop.range[0].1 {
+                            let got = crop.sample(&maps, [i, j, k]);
+                            let want = reference_sample(&whole, &maps, [i, j, k]);
+                            assert_eq!(
+                                got.to_bits(),
+                                want.to_bits(),
+                                "label {l}, target {target:?}, σ {sigma_m}: {i} {j} {k}"
+                            );
+                            sampled += 1;
+                        }
+                    }
+                }
+                assert!(sampled > 0);
+            }
+        }
+        // A box no target voxel samples: a label in the first x-plane, the target grid's
+        // x range shifted away by a map that starts beyond the box.
+        let maps = [
+            AxisMap::new(dims[0], 2, 27.0, 1.0),
+            AxisMap::new(dims[1], dims[1], 0.0, 1.0),
+            AxisMap::new(dims[2], dims[2], 0.0, 1.0),
+        ];
+        assert!(smoothed_samples(&v, 4, [[0, 0, 4], [0, 22, 4]], 0.0, &maps).is_none());
     }
 
     #[test]
