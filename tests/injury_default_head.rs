@@ -1,6 +1,8 @@
 //! The default sensors in the default head: each lies in the brain at 4 and 6 mm and within
 //! 15 mm of the inner skull surface; and injury tracking on the 6 mm head, with its cost.
 
+use std::borrow::Cow;
+use std::sync::OnceLock;
 use std::time::Instant;
 
 use headmodel::anatomy::{default_head, StructureTable};
@@ -13,12 +15,28 @@ use headmodel::material::MaterialLibrary;
 use headmodel::mesh::{build_mesh, MeshOptions};
 use headmodel::solver::{from_mesh, Mesh, SolverConfig};
 
-fn head_mesh(labels: &LabelVolume, h: f64) -> headmodel::mesh::Mesh {
-    let mut o = MeshOptions::with_element_size(h);
-    o.membranes = Some(Vec::new());
-    build_mesh(labels, None, &StructureTable::default_table(), &o)
-        .unwrap()
-        .0
+/// The default head's labels, read once per test binary.
+fn labels() -> &'static LabelVolume {
+    static LABELS: OnceLock<LabelVolume> = OnceLock::new();
+    LABELS.get_or_init(|| default_head().unwrap().0)
+}
+
+/// The default head meshed at `h` without compartments and membranes; the 6 mm mesh, which
+/// both tests read, is made once per test binary.
+fn head_mesh(h: f64) -> Cow<'static, headmodel::mesh::Mesh> {
+    let make = |h: f64| {
+        let mut o = MeshOptions::with_element_size(h);
+        o.membranes = Some(Vec::new());
+        build_mesh(labels(), None, &StructureTable::default_table(), &o)
+            .unwrap()
+            .0
+    };
+    static MESH_6MM: OnceLock<headmodel::mesh::Mesh> = OnceLock::new();
+    if h == 0.006 {
+        Cow::Borrowed(MESH_6MM.get_or_init(|| make(h)))
+    } else {
+        Cow::Owned(make(h))
+    }
 }
 
 fn solver_mesh(m: &headmodel::mesh::Mesh) -> Mesh {
@@ -82,7 +100,7 @@ fn skull_distance(labels: &LabelVolume, table: &StructureTable, p: [f64; 3]) -> 
 
 #[test]
 fn default_sensors_lie_in_the_brain_near_the_inner_skull() {
-    let (labels, _) = default_head().unwrap();
+    let labels = labels();
     let table = StructureTable::default_table();
     let brain = |id: u8| Selection::BRAIN.contains(&table.by_id(id).unwrap().key.as_str());
     let sensors = default_sensors();
@@ -90,14 +108,14 @@ fn default_sensors_lie_in_the_brain_near_the_inner_skull() {
     let c = [0.0, -0.0206, 0.0091];
     for s in &sensors {
         let p = s.position;
-        let id = label_at(&labels, p);
+        let id = label_at(labels, p);
         assert!(
             brain(id),
             "{} is in {}",
             s.name,
             table.by_id(id).map_or("background", |x| &x.key)
         );
-        let d = skull_distance(&labels, &table, p);
+        let d = skull_distance(labels, &table, p);
         assert!(d <= 0.015, "{}: {:.1} mm from the skull", s.name, d * 1e3);
         // Where the sites should be.
         let rel = [p[0] - c[0], p[1] - c[1], p[2] - c[2]];
@@ -113,7 +131,7 @@ fn default_sensors_lie_in_the_brain_near_the_inner_skull() {
         }
     }
     for h in [0.004, 0.006] {
-        let m = head_mesh(&labels, h);
+        let m = head_mesh(h);
         let sel = Selection::brain(&m.structure, &table).unwrap();
         let set = SensorSet::locate(sensors.clone(), &solver_mesh(&m), &sel)
             .unwrap_or_else(|e| panic!("h = {h}: {e}"));
@@ -180,9 +198,8 @@ fn default_sensors_lie_in_the_brain_near_the_inner_skull() {
 /// every 10 steps is printed.
 #[test]
 fn tracking_the_default_head_at_6_mm() {
-    let (labels, _) = default_head().unwrap();
     let table = StructureTable::default_table();
-    let m = head_mesh(&labels, 0.006);
+    let m = head_mesh(0.006);
     let input = from_mesh(&m, &MaterialLibrary::default(), &table).unwrap();
     let (model, mut state) = input.into_model(SolverConfig::default()).unwrap();
     let mut scratch = model.scratch();

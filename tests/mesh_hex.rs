@@ -8,6 +8,7 @@ use headmodel::mesh::{
     NamedRegion, NodeRegion, HEX8_FACES,
 };
 use nalgebra::Matrix4;
+use std::sync::OnceLock;
 
 const MM: f64 = 1e-3;
 
@@ -39,6 +40,25 @@ fn opts(h: f64) -> MeshOptions {
 
 fn mesh(labels: &LabelVolume, o: &MeshOptions) -> (Mesh, MeshReport) {
     build_mesh(labels, None, &table(), o).unwrap()
+}
+
+/// The default head and its compartments, read once per test binary.
+fn head() -> &'static (LabelVolume, LabelVolume) {
+    static HEAD: OnceLock<(LabelVolume, LabelVolume)> = OnceLock::new();
+    HEAD.get_or_init(|| default_head().unwrap())
+}
+
+/// The default head with compartments meshed at 4 mm with the default options, once per
+/// test binary (two tests read it), and the wall time (s) of that meshing.
+fn head_4mm() -> &'static (Mesh, MeshReport, f64) {
+    static MESH: OnceLock<(Mesh, MeshReport, f64)> = OnceLock::new();
+    MESH.get_or_init(|| {
+        let (labels, comp) = head();
+        let o = MeshOptions::with_element_size(4.0 * MM);
+        let t0 = std::time::Instant::now();
+        let (m, rep) = build_mesh(labels, Some(comp), &table(), &o).unwrap();
+        (m, rep, t0.elapsed().as_secs_f64())
+    })
 }
 
 fn dot(a: [f64; 3], b: [f64; 3]) -> f64 {
@@ -619,9 +639,7 @@ fn vtu_lists_every_cell_and_array() {
 /// the known thin set and warned.
 #[test]
 fn default_head_at_4_mm() {
-    let (labels, comp) = default_head().unwrap();
-    let o = MeshOptions::with_element_size(4.0 * MM);
-    let (m, rep) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let (m, rep, _) = head_4mm();
     println!("{rep}");
     assert_eq!(m.solids.len(), rep.quality.elements);
     assert!(m.solids.len() > 50_000 && m.solids.len() < 90_000);
@@ -807,14 +825,12 @@ fn default_head_at_4_mm_with_interface_smoothing() {
     // Prints the quality table with the smoothing block (min scaled Jacobian before and
     // after, per-structure volume difference before and after):
     // `cargo test --test mesh_hex default_head_at_4_mm_with -- --nocapture`.
-    let (labels, comp) = default_head().unwrap();
+    let (labels, comp) = head();
+    let (m0, _, wall0) = head_4mm();
     let mut o = MeshOptions::with_element_size(4.0 * MM);
-    let t0 = std::time::Instant::now();
-    let (m0, _) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
-    let wall0 = t0.elapsed().as_secs_f64();
     o.hex_smoothing.enabled = true;
     let t0 = std::time::Instant::now();
-    let (m, rep) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let (m, rep) = build_mesh(labels, Some(comp), &table(), &o).unwrap();
     let wall = t0.elapsed().as_secs_f64();
     println!("{rep}");
     let sm = rep.hex_smoothing.as_ref().unwrap();
@@ -823,7 +839,7 @@ fn default_head_at_4_mm_with_interface_smoothing() {
     assert_eq!(m0.structure, m.structure);
     // The picture of both (sagittal and axial cuts), kept in the test's target folder.
     let t = table();
-    for (name, mesh) in [("head_4mm", &m0), ("head_4mm_smoothed", &m)] {
+    for (name, mesh) in [("head_4mm", m0), ("head_4mm_smoothed", &m)] {
         let planes = [0, 2].map(|k| headmodel::mesh::CutPlane::through_centre(mesh, k).unwrap());
         let p = std::path::Path::new(env!("CARGO_TARGET_TMPDIR")).join(format!("{name}.png"));
         let pic = headmodel::mesh::write_mesh_png(&p, mesh, Some(&t), &planes, None, true).unwrap();
@@ -852,7 +868,7 @@ fn default_head_at_4_mm_with_interface_smoothing() {
     // Without the thin-layer protection every two-label node moves: the summed volume
     // error shrinks at 4 mm (the resampler's inflated one-element skin is thinned).
     o.hex_smoothing.protect_thin_layers = false;
-    let (m2, rep2) = build_mesh(&labels, Some(&comp), &table(), &o).unwrap();
+    let (m2, rep2) = build_mesh(labels, Some(comp), &table(), &o).unwrap();
     let err2 = summed(&rep2);
     let sm2 = rep2.hex_smoothing.as_ref().unwrap();
     println!(

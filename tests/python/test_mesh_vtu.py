@@ -1,7 +1,8 @@
 """Independent check of `headmodel mesh` VTU output with meshio (not our writer's reader).
 
-Runs the CLI through `cargo run` (or $HEADMODEL_BIN), reads the VTU with meshio and checks
-exact cell counts, cell kinds and the cell-data arrays.
+Runs the CLI through $HEADMODEL_BIN, else target/debug/headmodel when built (by `cargo test`
+in tools/test.sh, as the other CLI tests use it), else `cargo run`; reads the VTU with meshio
+and checks exact cell counts, cell kinds and the cell-data arrays.
 """
 import os
 import pathlib
@@ -18,6 +19,8 @@ EYES, SOFT, SCLERA = 18, 3, 33
 
 def headmodel(*args):
     exe = os.environ.get("HEADMODEL_BIN")
+    if not exe and (ROOT / "target/debug/headmodel").exists():
+        exe = str(ROOT / "target/debug/headmodel")
     cmd = [exe] if exe else ["cargo", "run", "--quiet", "--bin", "headmodel", "--"]
     r = subprocess.run(cmd + list(args), cwd=ROOT, capture_output=True, text=True)
     assert r.returncode == 0, r.stderr

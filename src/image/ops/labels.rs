@@ -379,12 +379,18 @@ fn smoothed_samples(
             )
         },
         |(rows, lanes, slab, buf), (z, out)| {
+            // `l` occurs only within its bounding box: the x-span `xb` of a row (relative
+            // to `lo`), and rows whose y and z lie in the box.
+            let xb = bbox[0][0] - lo[0]..bbox[1][0] + 1 - lo[0];
             let row_at = |y: usize| {
                 let base = lo[0] + dims[0] * (lo[1] + y + dims[1] * (lo[2] + z));
-                &src[base..base + cd[0]]
+                &src[base + xb.start..base + xb.end]
             };
             rows.clear();
-            rows.extend((0..cd[1]).filter(|&y| row_at(y).contains(&l)));
+            if (bbox[0][2]..=bbox[1][2]).contains(&(lo[2] + z)) {
+                let yb = bbox[0][1] - lo[1]..bbox[1][1] + 1 - lo[1];
+                rows.extend(yb.filter(|&y| row_at(y).contains(&l)));
+            }
             if rows.is_empty() {
                 return;
             }
@@ -393,8 +399,9 @@ fn smoothed_samples(
             for group in rows.chunks(LANE_BLOCK) {
                 let w = group.len();
                 let t = &mut lanes[..cd[0] * w];
+                t.fill(0.0);
                 for (j, &y) in group.iter().enumerate() {
-                    for (x, &v) in row_at(y).iter().enumerate() {
+                    for (x, &v) in xb.clone().zip(row_at(y)) {
                         t[x * w + j] = if v == l { 1.0 } else { 0.0 };
                     }
                 }
