@@ -1,5 +1,5 @@
 //! Benchmark: Route 1 (voxel hexahedra) and Route 2 (BCC tetrahedra) on the embedded
-//! default head at h = 2, 3, 4, 6 mm.
+//! default head at h = 2, 3, 4, 6, 8 mm (interface smoothing: 2, 3, 4, 6 mm).
 //!
 //! `cargo bench --bench mesh`. Prints, per element size: elements, nodes, shells, wall time
 //! of `build_mesh` (median of 3; resampling, meshing, sets, axes and report included,
@@ -53,7 +53,7 @@ fn main() {
         "avgAR",
         "maxAR"
     );
-    for h_mm in [2.0, 3.0, 4.0, 6.0] {
+    for h_mm in [2.0, 3.0, 4.0, 6.0, 8.0] {
         let opts = MeshOptions::with_element_size(h_mm * 1e-3);
         if std::env::var_os("HEADMODEL_BENCH_TET_ONLY").is_some() {
             continue;
@@ -175,7 +175,7 @@ fn tet_route(
         "maxAR",
         "minDih"
     );
-    for (h_mm, graded) in [2.0, 3.0, 4.0, 6.0]
+    for (h_mm, graded) in [2.0, 3.0, 4.0, 6.0, 8.0]
         .into_iter()
         .flat_map(|h| [(h, false), (h, true)])
     {
