@@ -57,7 +57,7 @@ fn yvv_q(sigma: f64) -> f64 {
 
 /// One axis of the Gaussian: recursive for `sigma ≥ IIR_MIN_SIGMA_VOXELS`, FIR below.
 #[derive(Clone)]
-enum Kernel1d {
+pub(crate) enum Kernel1d {
     Iir { b: f64, a: [f64; 3], pad: usize },
     Fir { taps: Vec<f64> },
 }
@@ -85,8 +85,19 @@ impl Kernel1d {
         }
     }
 
+    /// The kernel [`gaussian`] applies along an axis of `n` voxels of spacing `spacing_m`
+    /// for `sigma_m` (σ = `sigma_m / spacing_m` voxels), or `None` where it leaves that axis
+    /// as it is (`sigma_m = 0`, σ < 10⁻³ voxel, or a single voxel).
+    pub(crate) fn for_axis(sigma_m: f64, spacing_m: f64, n: usize) -> Option<Self> {
+        let sigma = sigma_m / spacing_m;
+        if sigma_m == 0.0 || sigma < 1e-3 || n == 1 {
+            return None;
+        }
+        Some(Kernel1d::new(sigma))
+    }
+
     /// Filter `line` in place with replicate (constant-extension) boundaries.
-    fn apply(&self, line: &mut [f32], buf: &mut Vec<f64>) {
+    pub(crate) fn apply(&self, line: &mut [f32], buf: &mut Vec<f64>) {
         let n = line.len();
         match self {
             Kernel1d::Iir { b, a, pad } => {
@@ -135,6 +146,100 @@ impl Kernel1d {
     }
 }
 
+impl Kernel1d {
+    /// [`Kernel1d::apply`] on each of the `lanes` interleaved lines of `data`: line `l` is
+    /// `data[t·lanes + l]`, `t = 0..data.len()/lanes`. The same arithmetic, in the same
+    /// order, per line as [`Kernel1d::apply`], so the result is bit-identical to filtering
+    /// each line alone; running across lanes (blocks of [`LANE_BLOCK`]) lets the compiler
+    /// vectorise what is one latency-bound recursion per line. `buf` is scratch.
+    pub(crate) fn apply_lanes(&self, data: &mut [f32], lanes: usize, buf: &mut Vec<f64>) {
+        if lanes == 0 || data.is_empty() {
+            return;
+        }
+        debug_assert_eq!(data.len() % lanes, 0);
+        let n = data.len() / lanes;
+        for l0 in (0..lanes).step_by(LANE_BLOCK) {
+            let bw = LANE_BLOCK.min(lanes - l0);
+            match self {
+                Kernel1d::Iir { b, a, pad } => {
+                    // Rows of `buf` (each `bw` lanes): 3 of initial state x[0], then w[t]
+                    // for t = 0..n+pad, then 3 of the anti-causal initial state; the
+                    // anti-causal pass overwrites w[t] by y[t] going backwards.
+                    let nb = n + pad;
+                    buf.clear();
+                    buf.resize((nb + 6) * bw, 0.0);
+                    for r in 0..3 {
+                        for (o, &x) in buf[r * bw..(r + 1) * bw].iter_mut().zip(&data[l0..l0 + bw])
+                        {
+                            *o = x as f64;
+                        }
+                    }
+                    for t in 0..nb {
+                        let r = t.min(n - 1) * lanes + l0;
+                        let row = &data[r..r + bw];
+                        let (past, now) = buf.split_at_mut((t + 3) * bw);
+                        let (w3, rest) = past[t * bw..].split_at(bw);
+                        let (w2, w1) = rest.split_at(bw);
+                        for l in 0..bw {
+                            now[l] = b * row[l] as f64 + a[0] * w1[l] + a[1] * w2[l] + a[2] * w3[l];
+                        }
+                    }
+                    let (body, tail) = buf.split_at_mut((nb + 3) * bw);
+                    let wl = &body[(nb + 2) * bw..];
+                    for r in 0..3 {
+                        tail[r * bw..(r + 1) * bw].copy_from_slice(wl);
+                    }
+                    for t in (0..nb).rev() {
+                        let (now, future) = buf[(t + 3) * bw..(t + 7) * bw].split_at_mut(bw);
+                        let (y1, rest) = future.split_at(bw);
+                        let (y2, y3) = rest.split_at(bw);
+                        for l in 0..bw {
+                            now[l] = b * now[l] + a[0] * y1[l] + a[1] * y2[l] + a[2] * y3[l];
+                        }
+                        if t < n {
+                            let o = &mut data[t * lanes + l0..t * lanes + l0 + bw];
+                            for (o, &y) in o.iter_mut().zip(now.iter()) {
+                                *o = y as f32;
+                            }
+                        }
+                    }
+                }
+                Kernel1d::Fir { taps } => {
+                    let r = taps.len() / 2;
+                    buf.clear();
+                    for t in 0..n {
+                        buf.extend(
+                            data[t * lanes + l0..t * lanes + l0 + bw]
+                                .iter()
+                                .map(|&x| x as f64),
+                        );
+                    }
+                    let mut acc = [0.0f64; LANE_BLOCK];
+                    for t in 0..n {
+                        // `Sum for f64` folds from −0.0; so does this, tap by tap in order.
+                        acc[..bw].fill(-0.0);
+                        for (k, &wk) in taps.iter().enumerate() {
+                            let src = (t + k).saturating_sub(r).min(n - 1);
+                            let x = &buf[src * bw..(src + 1) * bw];
+                            for l in 0..bw {
+                                acc[l] += x[l] * wk;
+                            }
+                        }
+                        let o = &mut data[t * lanes + l0..t * lanes + l0 + bw];
+                        for (o, &v) in o.iter_mut().zip(&acc[..bw]) {
+                            *o = v as f32;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
+/// Lines filtered together by [`Kernel1d::apply_lanes`] (its scratch is `(n + pad) ×` this
+/// many `f64`).
+pub(crate) const LANE_BLOCK: usize = 32;
+
 /// Gaussian smoothing with standard deviation `sigma_m` (metres, isotropic in world space:
 /// `sigma_m / s_a` voxels along axis `a`), separable along the three axes.
 ///
@@ -181,12 +286,10 @@ pub(crate) fn gaussian_in_place(img: &mut GreyVolume, sigma_m: f64) {
     }
     let dims = img.dims();
     let s = img.spacing();
-    for (axis, sa) in s.iter().enumerate() {
-        let sigma = sigma_m / sa;
-        if sigma < 1e-3 || dims[axis] == 1 {
+    for (axis, &sa) in s.iter().enumerate() {
+        let Some(k) = Kernel1d::for_axis(sigma_m, sa, dims[axis]) else {
             continue;
-        }
-        let k = Kernel1d::new(sigma);
+        };
         for_each_line(img.data_mut(), dims, axis, Vec::new, |buf, line| {
             k.apply(line, buf)
         });
@@ -404,6 +507,59 @@ mod tests {
             }
         }
         (mass, var.map(|x| x / mass))
+    }
+
+    #[test]
+    fn lanes_filter_bit_identically_to_single_lines() {
+        // FIR (σ < 2 voxels) and recursive kernels; lane counts below, at and above a
+        // block, not multiples of it; lines of 1 to 70 samples (shorter than the padding).
+        let mut rng = Rng(7);
+        for &sigma in &[0.3, 1.3, 1.999, 2.0, 5.5] {
+            let k = Kernel1d::new(sigma);
+            for &lanes in &[1, 5, LANE_BLOCK, LANE_BLOCK + 7, 3 * LANE_BLOCK + 1] {
+                for &n in &[1, 2, 17, 70] {
+                    let data: Vec<f32> = (0..n * lanes)
+                        .map(|_| {
+                            let u = rng.uniform();
+                            // Mostly 0/1 like an indicator, some grey values.
+                            if u < 0.4 {
+                                0.0
+                            } else if u < 0.8 {
+                                1.0
+                            } else {
+                                (u * 3.0 - 1.0) as f32
+                            }
+                        })
+                        .collect();
+                    let mut together = data.clone();
+                    let mut buf = Vec::new();
+                    k.apply_lanes(&mut together, lanes, &mut buf);
+                    for l in 0..lanes {
+                        let mut line: Vec<f32> = (0..n).map(|t| data[t * lanes + l]).collect();
+                        k.apply(&mut line, &mut buf);
+                        for t in 0..n {
+                            assert_eq!(
+                                together[t * lanes + l].to_bits(),
+                                line[t].to_bits(),
+                                "σ {sigma}, {lanes} lanes, n {n}: lane {l} sample {t}"
+                            );
+                        }
+                    }
+                }
+            }
+        }
+        // The per-axis kernel choice of `gaussian`.
+        assert!(Kernel1d::for_axis(0.0, 1e-3, 10).is_none());
+        assert!(Kernel1d::for_axis(1e-3, 1e-3, 1).is_none());
+        assert!(Kernel1d::for_axis(1e-7, 1e-3, 10).is_none());
+        assert!(matches!(
+            Kernel1d::for_axis(1e-3, 1e-3, 10),
+            Some(Kernel1d::Fir { .. })
+        ));
+        assert!(matches!(
+            Kernel1d::for_axis(4e-3, 1e-3, 10),
+            Some(Kernel1d::Iir { .. })
+        ));
     }
 
     #[test]

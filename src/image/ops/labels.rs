@@ -17,14 +17,18 @@
 //! one smoothed indicator, never one volume per label. Each indicator is smoothed only on
 //! its bounding box grown by `⌈6σ/s_a⌉ + 5` voxels (beyond which the smoothed indicator is
 //! below the filter's tail, `≈ 10⁻⁴`, and cannot win an arg-max since the smoothed
-//! indicators sum to 1), so the cost is the sum of the labels' padded bounding-box volumes.
+//! indicators sum to 1), and the smoothed indicator is evaluated only on the lines the
+//! target sampling reads (the separable passes run x, y, z; the y pass only on the sampled
+//! x-columns, the z pass only on the sampled (x, y) columns; bit-identical to smoothing the
+//! whole box), so the cost is about the sum of the labels' padded bounding-box volumes
+//! (one pass), plus a fraction `≈ 2/r` of it for a downsampling ratio `r`.
 
 use nalgebra::{Matrix4, Vector4};
 use rayon::prelude::*;
 use serde::Serialize;
 
-use super::filters::{check_sigma, gaussian_in_place};
-use crate::image::{axis_aligned_affine, ImageError, LabelVolume, Mask, Volume};
+use super::filters::{check_sigma, Kernel1d, LANE_BLOCK};
+use crate::image::{ImageError, LabelVolume, Mask, Volume};
 
 /// The mask of voxels labelled `id`.
 pub fn label_mask<T: Copy + PartialEq>(labels: &Volume<T>, id: T) -> Mask {
@@ -217,26 +221,33 @@ impl AxisMap {
     }
 }
 
-/// A smoothed indicator on its padded bounding box `[lo, hi]` (old grid).
+/// A smoothed indicator, known only where the target grid samples it: on the old-grid
+/// indices `idx[a]` (ascending) of each axis that trilinear sampling of the target voxels
+/// `t ∈ range[a]` reads, stored `data[(iy·|idx_z| + iz)·|idx_x| + ix]`.
 struct Crop {
-    lo: [usize; 3],
-    dims: [usize; 3],
+    /// Target index range `[start, end)` per axis whose samples lie in the padded box.
+    range: [(usize, usize); 3],
+    /// Per axis and target `t` (offset by `range[a].0`): positions in `idx[a]` of the old
+    /// indices `i0`, `i1` of the [`AxisMap`].
+    pos: [Vec<[u32; 2]>; 3],
+    /// Lengths of the needed index lists `idx[a]`.
+    n: [usize; 3],
     data: Vec<f32>,
 }
 
 impl Crop {
+    /// Trilinear sample at target voxel `t` (inside `range`), the same arithmetic as on
+    /// the full smoothed box.
     #[inline]
     fn sample(&self, maps: &[AxisMap; 3], t: [usize; 3]) -> f32 {
-        let [nx, ny, _] = self.dims;
-        let x0 = maps[0].i0[t[0]] - self.lo[0];
-        let x1 = maps[0].i1[t[0]] - self.lo[0];
-        let y0 = maps[1].i0[t[1]] - self.lo[1];
-        let y1 = maps[1].i1[t[1]] - self.lo[1];
-        let z0 = maps[2].i0[t[2]] - self.lo[2];
-        let z1 = maps[2].i1[t[2]] - self.lo[2];
+        let [nx, _, nz] = self.n;
+        let [px, py, pz] = [0, 1, 2].map(|a| self.pos[a][t[a] - self.range[a].0]);
+        let [x0, x1] = px.map(|p| p as usize);
+        let [y0, y1] = py.map(|p| p as usize);
+        let [z0, z1] = pz.map(|p| p as usize);
         let (fx, fy, fz) = (maps[0].f[t[0]], maps[1].f[t[1]], maps[2].f[t[2]]);
         let d = &self.data;
-        let at = |x: usize, y: usize, z: usize| d[x + nx * (y + ny * z)];
+        let at = |x: usize, y: usize, z: usize| d[x + nx * (z + nz * y)];
         let lerp = |a: f32, b: f32, w: f32| a + w * (b - a);
         let c00 = lerp(at(x0, y0, z0), at(x1, y0, z0), fx);
         let c10 = lerp(at(x0, y1, z0), at(x1, y1, z0), fx);
@@ -246,33 +257,58 @@ impl Crop {
     }
 }
 
-/// Voxel counts and bounding boxes of every label.
+/// Voxel counts and bounding boxes of every label (`bbox[l] = [min, max]` voxel index
+/// per axis; `[usize::MAX; 3], [0; 3]` for an absent label). Rows are read as runs of
+/// equal labels; z-slices in parallel, merged by sums and min/max (exact, any order).
 fn label_stats(labels: &LabelVolume) -> ([usize; 256], Vec<[[usize; 3]; 2]>) {
-    let [nx, ny, nz] = labels.dims();
-    let mut counts = [0usize; 256];
-    let mut bbox = vec![[[usize::MAX; 3], [0usize; 3]]; 256];
-    let d = labels.data();
-    for k in 0..nz {
-        for j in 0..ny {
-            let row = &d[nx * (j + ny * k)..nx * (j + ny * k + 1)];
-            for (i, &l) in row.iter().enumerate() {
-                let l = l as usize;
-                counts[l] += 1;
-                let b = &mut bbox[l];
-                for (a, c) in [i, j, k].into_iter().enumerate() {
-                    b[0][a] = b[0][a].min(c);
-                    b[1][a] = b[1][a].max(c);
-                }
+    let [nx, ny, _] = labels.dims();
+    let empty = || ([0usize; 256], vec![[[usize::MAX; 3], [0usize; 3]]; 256]);
+    let merge = |(mut c, mut b): ([usize; 256], Vec<[[usize; 3]; 2]>),
+                 (c2, b2): ([usize; 256], Vec<[[usize; 3]; 2]>)| {
+        for l in 0..256 {
+            c[l] += c2[l];
+            for a in 0..3 {
+                b[l][0][a] = b[l][0][a].min(b2[l][0][a]);
+                b[l][1][a] = b[l][1][a].max(b2[l][1][a]);
             }
         }
-    }
-    (counts, bbox)
+        (c, b)
+    };
+    labels
+        .data()
+        .par_chunks(nx * ny)
+        .enumerate()
+        .fold(empty, |(mut counts, mut bbox), (k, slice)| {
+            for (j, row) in slice.chunks_exact(nx).enumerate() {
+                let mut i = 0;
+                while i < nx {
+                    let l = row[i];
+                    let start = i;
+                    while i < nx && row[i] == l {
+                        i += 1;
+                    }
+                    let l = l as usize;
+                    counts[l] += i - start;
+                    let b = &mut bbox[l];
+                    for (a, (lo, hi)) in [(start, i - 1), (j, j), (k, k)].into_iter().enumerate() {
+                        b[0][a] = b[0][a].min(lo);
+                        b[1][a] = b[1][a].max(hi);
+                    }
+                }
+            }
+            (counts, bbox)
+        })
+        .reduce(empty, merge)
 }
 
-/// The indicator of `l` smoothed by `sigma_m` on its bounding box padded for the filter.
-fn smoothed_crop(labels: &LabelVolume, l: u8, bbox: [[usize; 3]; 2], sigma_m: f64) -> Crop {
-    let dims = labels.dims();
-    let s = labels.spacing();
+/// The padded box `[lo, hi]` (old grid, inclusive) on which the indicator of a label with
+/// bounding box `bbox` is smoothed: `⌈6σ/s_a⌉ + 5` voxels of margin, clipped to the grid.
+fn padded_box(
+    dims: [usize; 3],
+    s: [f64; 3],
+    bbox: [[usize; 3]; 2],
+    sigma_m: f64,
+) -> ([usize; 3], [usize; 3]) {
     let mut lo = [0; 3];
     let mut hi = [0; 3];
     for a in 0..3 {
@@ -280,27 +316,139 @@ fn smoothed_crop(labels: &LabelVolume, l: u8, bbox: [[usize; 3]; 2], sigma_m: f6
         lo[a] = bbox[0][a].saturating_sub(pad);
         hi[a] = (bbox[1][a] + pad).min(dims[a] - 1);
     }
-    let cd = [hi[0] + 1 - lo[0], hi[1] + 1 - lo[1], hi[2] + 1 - lo[2]];
-    let mut data = vec![0.0f32; cd[0] * cd[1] * cd[2]];
+    (lo, hi)
+}
+
+/// The indicator of `l` smoothed by `sigma_m` on its padded box ([`padded_box`]), evaluated
+/// only where the target grid of `maps` samples it; `None` when no target voxel samples
+/// the box.
+///
+/// The Gaussian is separable and its passes run x, then y, then z, each on whole lines of
+/// the box as [`gaussian`](super::gaussian) does, so each value is bit-identical to
+/// smoothing the whole box; but the y pass runs only on the x-columns that sampling reads
+/// (`idx_x`, about `2 n'_x` of `n_x` when downsampling), and the z pass only on the
+/// `(idx_x, idx_y)` columns, so the cost is about `N_box (1 + 2/r + 4/r²)` line-filter
+/// steps for a downsampling ratio `r ≥ 2` instead of `3 N_box`. Lines of the indicator with
+/// no voxel of `l` are zero and skipped (the filter maps zeros to zeros exactly). The y and
+/// z passes filter whole rows of lines at once ([`Kernel1d::apply_lanes`]). z-slices (x and
+/// y passes) and y-rows (z pass) run in parallel, each value computed by one task.
+fn smoothed_samples(
+    labels: &LabelVolume,
+    l: u8,
+    bbox: [[usize; 3]; 2],
+    sigma_m: f64,
+    maps: &[AxisMap; 3],
+) -> Option<Crop> {
+    let dims = labels.dims();
+    let s = labels.spacing();
+    let (lo, hi) = padded_box(dims, s, bbox, sigma_m);
+    let range = [0, 1, 2].map(|a| maps[a].range(lo[a], hi[a]));
+    if range.iter().any(|r| r.1 <= r.0) {
+        return None;
+    }
+    // The old indices sampling reads (relative to `lo`), and each target's positions in them.
+    let mut idx: [Vec<usize>; 3] = Default::default();
+    let mut pos: [Vec<[u32; 2]>; 3] = Default::default();
+    for a in 0..3 {
+        let (t0, t1) = range[a];
+        let m = &maps[a];
+        let mut v: Vec<usize> = (t0..t1)
+            .flat_map(|t| [m.i0[t] - lo[a], m.i1[t] - lo[a]])
+            .collect();
+        v.sort_unstable();
+        v.dedup();
+        let find = |i: usize| v.binary_search(&i).expect("a sampled index") as u32;
+        pos[a] = (t0..t1)
+            .map(|t| [find(m.i0[t] - lo[a]), find(m.i1[t] - lo[a])])
+            .collect();
+        idx[a] = v;
+    }
+    let cd = [0, 1, 2].map(|a| hi[a] + 1 - lo[a]);
+    let n = [idx[0].len(), idx[1].len(), idx[2].len()];
+    let k = [0, 1, 2].map(|a| Kernel1d::for_axis(sigma_m, s[a], cd[a]));
     let src = labels.data();
-    for z in 0..cd[2] {
-        for y in 0..cd[1] {
-            let base = lo[0] + dims[0] * (lo[1] + y + dims[1] * (lo[2] + z));
-            let row = &src[base..base + cd[0]];
-            let dst = &mut data[cd[0] * (y + cd[1] * z)..cd[0] * (y + 1 + cd[1] * z)];
-            for (o, &v) in dst.iter_mut().zip(row) {
-                *o = if v == l { 1.0 } else { 0.0 };
+    // x and y passes per z-slice: `b[(z·n_y + iy)·n_x + ix]`.
+    let mut b = vec![0.0f32; cd[2] * n[1] * n[0]];
+    b.par_chunks_mut(n[1] * n[0]).enumerate().for_each_init(
+        || {
+            (
+                Vec::<usize>::with_capacity(cd[1]),
+                vec![0.0f32; cd[0] * LANE_BLOCK],
+                vec![0.0f32; cd[1] * n[0]],
+                Vec::<f64>::new(),
+            )
+        },
+        |(rows, lanes, slab, buf), (z, out)| {
+            // `l` occurs only within its bounding box: the x-span `xb` of a row (relative
+            // to `lo`), and rows whose y and z lie in the box.
+            let xb = bbox[0][0] - lo[0]..bbox[1][0] + 1 - lo[0];
+            let row_at = |y: usize| {
+                let base = lo[0] + dims[0] * (lo[1] + y + dims[1] * (lo[2] + z));
+                &src[base + xb.start..base + xb.end]
+            };
+            rows.clear();
+            if (bbox[0][2]..=bbox[1][2]).contains(&(lo[2] + z)) {
+                let yb = bbox[0][1] - lo[1]..bbox[1][1] + 1 - lo[1];
+                rows.extend(yb.filter(|&y| row_at(y).contains(&l)));
             }
-        }
-    }
-    let mut vol = Volume::from_vec(cd, axis_aligned_affine(s, [0.0; 3]), data)
-        .expect("crop dims are non-zero and the spacing is that of a valid grid");
-    gaussian_in_place(&mut vol, sigma_m);
-    Crop {
-        lo,
-        dims: cd,
-        data: vol.into_data(),
-    }
+            if rows.is_empty() {
+                return;
+            }
+            slab.fill(0.0);
+            // x pass: up to LANE_BLOCK rows at once, transposed to `lanes[x·w + j]`.
+            for group in rows.chunks(LANE_BLOCK) {
+                let w = group.len();
+                let t = &mut lanes[..cd[0] * w];
+                t.fill(0.0);
+                for (j, &y) in group.iter().enumerate() {
+                    for (x, &v) in xb.clone().zip(row_at(y)) {
+                        t[x * w + j] = if v == l { 1.0 } else { 0.0 };
+                    }
+                }
+                if let Some(kx) = &k[0] {
+                    kx.apply_lanes(t, w, buf);
+                }
+                for (j, &y) in group.iter().enumerate() {
+                    let dst = &mut slab[y * n[0]..(y + 1) * n[0]];
+                    for (o, &i) in dst.iter_mut().zip(&idx[0]) {
+                        *o = t[i * w + j];
+                    }
+                }
+            }
+            if let Some(ky) = &k[1] {
+                ky.apply_lanes(slab, n[0], buf);
+            }
+            for (iy, &y) in idx[1].iter().enumerate() {
+                out[iy * n[0]..(iy + 1) * n[0]].copy_from_slice(&slab[y * n[0]..(y + 1) * n[0]]);
+            }
+        },
+    );
+    // z pass per sampled y: `data[(iy·n_z + iz)·n_x + ix]`.
+    let mut data = vec![0.0f32; n[1] * n[2] * n[0]];
+    data.par_chunks_mut(n[2] * n[0]).enumerate().for_each_init(
+        || (vec![0.0f32; cd[2] * n[0]], Vec::<f64>::new()),
+        |(col, buf), (iy, out)| {
+            for z in 0..cd[2] {
+                let r = (z * n[1] + iy) * n[0];
+                col[z * n[0]..(z + 1) * n[0]].copy_from_slice(&b[r..r + n[0]]);
+            }
+            if col.iter().all(|&v| v == 0.0) {
+                return;
+            }
+            if let Some(kz) = &k[2] {
+                kz.apply_lanes(col, n[0], buf);
+            }
+            for (iz, &z) in idx[2].iter().enumerate() {
+                out[iz * n[0]..(iz + 1) * n[0]].copy_from_slice(&col[z * n[0]..(z + 1) * n[0]]);
+            }
+        },
+    );
+    Some(Crop {
+        range,
+        pos,
+        n,
+        data,
+    })
 }
 
 /// The per-label arg-max on the target grid described by `maps`; returns the target labels
@@ -318,15 +466,14 @@ fn relabel(
     let nxy = dims[0] * dims[1];
     let mut best_val = vec![f32::NEG_INFINITY; n];
     let mut best_lab = vec![0u8; n];
-    let ranges = |crop: &Crop| -> [(usize, usize); 3] {
-        [0, 1, 2].map(|a| maps[a].range(crop.lo[a], crop.lo[a] + crop.dims[a] - 1))
-    };
     for l in 0..=255u8 {
         if counts[l as usize] == 0 {
             continue;
         }
-        let crop = smoothed_crop(labels, l, bbox[l as usize], sigma_m);
-        let r = ranges(&crop);
+        let Some(crop) = smoothed_samples(labels, l, bbox[l as usize], sigma_m, maps) else {
+            continue;
+        };
+        let r = crop.range;
         best_val
             .par_chunks_mut(nxy)
             .zip(best_lab.par_chunks_mut(nxy))
@@ -363,12 +510,11 @@ fn relabel(
         if taken.is_empty() {
             taken = vec![false; n];
         }
-        let crop = smoothed_crop(labels, l, bbox[l as usize], sigma_m);
-        let r = ranges(&crop);
-        let bd = [r[0].1 - r[0].0, r[1].1 - r[1].0, r[2].1 - r[2].0];
-        if bd.contains(&0) {
+        let Some(crop) = smoothed_samples(labels, l, bbox[l as usize], sigma_m, maps) else {
             continue;
-        }
+        };
+        let r = crop.range;
+        let bd = [r[0].1 - r[0].0, r[1].1 - r[1].0, r[2].1 - r[2].0];
         let mut vals = Vec::with_capacity(bd[0] * bd[1] * bd[2]);
         for k in r[2].0..r[2].1 {
             for j in r[1].0..r[1].1 {
@@ -573,6 +719,7 @@ pub fn resample_labels(
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::image::axis_aligned_affine;
 
     fn vol(dims: [usize; 3], s: [f64; 3], f: impl Fn(usize, usize, usize) -> u8) -> LabelVolume {
         let mut v = Volume::new(dims, axis_aligned_affine(s, [0.01, -0.02, 0.03]), 0u8).unwrap();
@@ -584,6 +731,155 @@ mod tests {
             }
         }
         v
+    }
+
+    /// Labels 0..=5 in blobs, a one-voxel sheet and scattered voxels (deterministic).
+    fn phantom(dims: [usize; 3], s: [f64; 3]) -> LabelVolume {
+        let mut rng = super::super::test_util::Rng(11);
+        let noise: Vec<f64> = (0..dims[0] * dims[1] * dims[2])
+            .map(|_| rng.uniform())
+            .collect();
+        vol(dims, s, |i, j, k| {
+            let (x, y, z) = (i as f64, j as f64, k as f64);
+            let r2 = (x - 12.0).powi(2) + (y - 10.0).powi(2) + (z - 9.0).powi(2);
+            if noise[i + dims[0] * (j + dims[1] * k)] < 0.01 {
+                5
+            } else if k == 4 && i > 3 {
+                4
+            } else if r2 < 25.0 {
+                2
+            } else if r2 < 49.0 {
+                3
+            } else if i > 20 {
+                1
+            } else {
+                0
+            }
+        })
+    }
+
+    #[test]
+    fn label_stats_counts_and_boxes() {
+        let v = phantom([29, 23, 19], [1e-3; 3]);
+        let (counts, bbox) = label_stats(&v);
+        let mut c = [0usize; 256];
+        let mut b = vec![[[usize::MAX; 3], [0usize; 3]]; 256];
+        for idx in 0..v.len() {
+            let l = v.data()[idx] as usize;
+            let p = v.coords(idx);
+            c[l] += 1;
+            for a in 0..3 {
+                b[l][0][a] = b[l][0][a].min(p[a]);
+                b[l][1][a] = b[l][1][a].max(p[a]);
+            }
+        }
+        assert_eq!(counts, c);
+        assert_eq!(bbox, b);
+        assert_eq!(bbox[4], [[4, 0, 4], [28, 22, 4]]);
+        assert!(counts[6..].iter().all(|&n| n == 0) && bbox[6][0] == [usize::MAX; 3]);
+    }
+
+    /// The indicator of `l` smoothed on the whole padded box (the definition): the box's
+    /// low corner, dims and values.
+    fn reference_box(
+        labels: &LabelVolume,
+        l: u8,
+        bbox: [[usize; 3]; 2],
+        sigma_m: f64,
+    ) -> ([usize; 3], [usize; 3], Vec<f32>) {
+        let (lo, hi) = padded_box(labels.dims(), labels.spacing(), bbox, sigma_m);
+        let cd = [0, 1, 2].map(|a| hi[a] + 1 - lo[a]);
+        let mut data = vec![0.0f32; cd[0] * cd[1] * cd[2]];
+        for z in 0..cd[2] {
+            for y in 0..cd[1] {
+                for x in 0..cd[0] {
+                    let v = labels.at(lo[0] + x, lo[1] + y, lo[2] + z);
+                    data[x + cd[0] * (y + cd[1] * z)] = if v == l { 1.0 } else { 0.0 };
+                }
+            }
+        }
+        let affine = axis_aligned_affine(labels.spacing(), [0.0; 3]);
+        let mut box_vol = Volume::from_vec(cd, affine, data).unwrap();
+        super::super::filters::gaussian_in_place(&mut box_vol, sigma_m);
+        (lo, cd, box_vol.into_data())
+    }
+
+    /// Trilinear sample of a [`reference_box`] at target voxel `t`.
+    fn reference_sample(
+        (lo, cd, d): &([usize; 3], [usize; 3], Vec<f32>),
+        maps: &[AxisMap; 3],
+        t: [usize; 3],
+    ) -> f32 {
+        let at = |x: usize, y: usize, z: usize| d[x + cd[0] * (y + cd[1] * z)];
+        let lerp = |a: f32, b: f32, w: f32| a + w * (b - a);
+        let [x0, y0, z0] = [0, 1, 2].map(|a| maps[a].i0[t[a]] - lo[a]);
+        let [x1, y1, z1] = [0, 1, 2].map(|a| maps[a].i1[t[a]] - lo[a]);
+        let (fx, fy, fz) = (maps[0].f[t[0]], maps[1].f[t[1]], maps[2].f[t[2]]);
+        let c00 = lerp(at(x0, y0, z0), at(x1, y0, z0), fx);
+        let c10 = lerp(at(x0, y1, z0), at(x1, y1, z0), fx);
+        let c01 = lerp(at(x0, y0, z1), at(x1, y0, z1), fx);
+        let c11 = lerp(at(x0, y1, z1), at(x1, y1, z1), fx);
+        lerp(lerp(c00, c10, fy), lerp(c01, c11, fy), fz)
+    }
+
+    #[test]
+    fn sampled_smoothing_is_bit_identical_to_smoothing_the_whole_box() {
+        // Anisotropic 1 × 1.2 × 0.9 mm voxels; same grid, down by 2, 3.3 and 8 mm, up to
+        // 0.6 mm; σ from none through the FIR (< 2 voxels) to the recursion.
+        let s = [1e-3, 1.2e-3, 0.9e-3];
+        let v = phantom([29, 23, 19], s);
+        let dims = v.dims();
+        let (counts, bbox) = label_stats(&v);
+        for (target, sigma_m) in [
+            (None, 1.5e-3),
+            (None, 3e-3),
+            (Some(2e-3), 0.0),
+            (Some(2e-3), 1e-3),
+            (Some(3.3e-3), 1.65e-3),
+            (Some(8e-3), 4e-3),
+            (Some(0.6e-3), 0.6e-3),
+        ] {
+            let maps = [0, 1, 2].map(|a| match target {
+                None => AxisMap::new(dims[a], dims[a], 0.0, 1.0),
+                Some(h) => {
+                    let n = ((dims[a] as f64 * s[a] / h).round() as usize).max(1);
+                    let c = -0.5
+                        + (dims[a] as f64 * s[a] - n as f64 * h) / (2.0 * s[a])
+                        + 0.5 * h / s[a];
+                    AxisMap::new(dims[a], n, c, h / s[a])
+                }
+            });
+            for l in 0..6u8 {
+                assert!(counts[l as usize] > 0, "label {l} is in the phantom");
+                let b = bbox[l as usize];
+                let crop = smoothed_samples(&v, l, b, sigma_m, &maps).expect("sampled");
+                let whole = reference_box(&v, l, b, sigma_m);
+                let mut sampled = 0;
+                for k in crop.range[2].0..crop.range[2].1 {
+                    for j in crop.range[1].0..crop.range[1].1 {
+                        for i in crop.range[0].0..crop.range[0].1 {
+                            let got = crop.sample(&maps, [i, j, k]);
+                            let want = reference_sample(&whole, &maps, [i, j, k]);
+                            assert_eq!(
+                                got.to_bits(),
+                                want.to_bits(),
+                                "label {l}, target {target:?}, σ {sigma_m}: {i} {j} {k}"
+                            );
+                            sampled += 1;
+                        }
+                    }
+                }
+                assert!(sampled > 0);
+            }
+        }
+        // A box no target voxel samples: a label in the first x-plane, the target grid's
+        // x range shifted away by a map that starts beyond the box.
+        let maps = [
+            AxisMap::new(dims[0], 2, 27.0, 1.0),
+            AxisMap::new(dims[1], dims[1], 0.0, 1.0),
+            AxisMap::new(dims[2], dims[2], 0.0, 1.0),
+        ];
+        assert!(smoothed_samples(&v, 4, [[0, 0, 4], [0, 22, 4]], 0.0, &maps).is_none());
     }
 
     #[test]
