@@ -5,11 +5,12 @@
 //! threads, with the breakdown by stage (for tet10 the material stage covers its 4 Gauss
 //! points per element).
 //!
-//! Run: `cargo bench --bench solver [-- head|block] [hex|tet|tet10] [quick] [<element size mm>]`
+//! Run: `cargo bench --bench solver [-- head|block] [hex|tet|tet10] [quick] [cpu] [<element size mm>]`
 //! (default: head and block, 4 mm; `hex`/`tet`/`tet10` limit the block cases, `quick` runs 1 repeat
 //! of 2 steps on 1 thread, for a profiler such as
 //! `valgrind --tool=callgrind --toggle-collect='*Model::forces*'`). Element-cycles per second per core = elements × steps / wall time / threads.
-//! Each figure is the median of 5 repeats of 10 steps. Stages (ms per step):
+//! Each figure is the median of 5 repeats of 10 steps. `cpu` times on the CPU clock of the
+//! (one) worker thread instead of the wall clock, for a loaded machine. Stages (ms per step):
 //! - internal force: [`Model::internal_forces`] (element kernels with the material, the
 //!   nodal-pressure passes and the nodal gather);
 //! - of which material: the material update alone, `Solid::cauchy_stress` of every element
@@ -36,6 +37,46 @@ const REPEATS: usize = 5;
 /// `quick` on the command line: 1 repeat of 2 steps, 1 thread (for profilers).
 fn quick() -> bool {
     std::env::args().any(|a| a == "quick")
+}
+
+/// `cpu` on the command line: 1 thread only, and every time is the CPU time of the
+/// calling thread (Linux `/proc/thread-self/schedstat`, ns) instead of the wall time, so
+/// that a loaded machine (time slicing) disturbs the figures less.
+fn cpu_clock() -> bool {
+    std::env::args().any(|a| a == "cpu")
+}
+
+/// A point in time (s): the wall clock, or with [`cpu_clock`] the thread's CPU time.
+#[derive(Clone, Copy)]
+enum Stamp {
+    Wall(Instant),
+    Cpu(f64),
+}
+
+/// CPU time of the calling thread (s), if the kernel reports it.
+fn thread_cpu_seconds() -> Option<f64> {
+    let s = std::fs::read_to_string("/proc/thread-self/schedstat").ok()?;
+    let ns: f64 = s.split_whitespace().next()?.parse().ok()?;
+    Some(ns * 1e-9)
+}
+
+impl Stamp {
+    fn now() -> Self {
+        if cpu_clock() {
+            Stamp::Cpu(thread_cpu_seconds().expect("/proc/thread-self/schedstat"))
+        } else {
+            Stamp::Wall(Instant::now())
+        }
+    }
+    /// Seconds since this stamp, on the same clock.
+    fn elapsed(&self) -> std::time::Duration {
+        match self {
+            Stamp::Wall(t) => t.elapsed(),
+            Stamp::Cpu(t) => std::time::Duration::from_secs_f64(
+                thread_cpu_seconds().expect("/proc/thread-self/schedstat") - t,
+            ),
+        }
+    }
 }
 
 fn brain() -> Solid {
@@ -121,6 +162,8 @@ fn bench(name: &str, mesh: Mesh, patch: Option<ForcePatch>) {
     let factors = material.step_factors(model.dt());
     let (steps_n, repeats, thread_counts) = if quick() {
         (2, 1, &[1usize][..])
+    } else if cpu_clock() {
+        (STEPS, REPEATS, &[1usize][..])
     } else {
         (STEPS, REPEATS, &[1usize, 2][..])
     };
@@ -146,7 +189,7 @@ fn bench(name: &str, mesh: Mesh, patch: Option<ForcePatch>) {
             }
             let load = |t: f64, f: &mut [[f64; 3]], acc: &mut f64| {
                 if let Some(p) = &patch {
-                    let t0 = Instant::now();
+                    let t0 = Stamp::now();
                     p.apply(t, f);
                     *acc += t0.elapsed().as_secs_f64();
                 }
@@ -160,7 +203,7 @@ fn bench(name: &str, mesh: Mesh, patch: Option<ForcePatch>) {
             let (mut steps, mut forces, mut mats, mut loads) = (vec![], vec![], vec![], vec![]);
             for _ in 0..repeats {
                 let mut lt = 0.0;
-                let t0 = Instant::now();
+                let t0 = Stamp::now();
                 model
                     .run(&mut state, &mut scratch, steps_n, |t, f| {
                         load(t, f, &mut lt)
@@ -168,7 +211,7 @@ fn bench(name: &str, mesh: Mesh, patch: Option<ForcePatch>) {
                     .unwrap();
                 steps.push(t0.elapsed().as_secs_f64() / steps_n as f64);
                 loads.push(lt / steps_n as f64);
-                let t0 = Instant::now();
+                let t0 = Stamp::now();
                 for _ in 0..steps_n {
                     model.internal_forces(&mut state, &mut scratch).unwrap();
                 }
@@ -181,7 +224,7 @@ fn bench(name: &str, mesh: Mesh, patch: Option<ForcePatch>) {
                     .chain(state.tet10_points.iter().flatten())
                     .copied()
                     .collect();
-                let t0 = Instant::now();
+                let t0 = Stamp::now();
                 let s: f64 = points
                     .par_iter_mut()
                     .zip(&kin)

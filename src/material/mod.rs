@@ -24,6 +24,7 @@
 
 pub mod error;
 pub mod evaluate;
+pub mod fastmath;
 pub mod gas;
 pub mod hgo;
 pub mod library;
@@ -31,6 +32,7 @@ pub mod linear;
 pub mod membrane;
 pub mod neo_hookean;
 pub mod ogden;
+pub mod ogden_batch;
 pub mod prony;
 pub mod spec;
 pub mod tensor;
@@ -254,6 +256,33 @@ impl SolidMaterial for Solid {
 }
 
 impl Solid {
+    /// True if the stress depends on the velocity gradient L (the gas's viscosity); the
+    /// other models ignore the `l` argument of [`SolidMaterial::cauchy_stress`], so a solver
+    /// may pass zeros for them and skip forming L.
+    #[inline]
+    pub fn reads_velocity_gradient(&self) -> bool {
+        matches!(self, Solid::IdealGas(_))
+    }
+
+    /// [`SolidMaterial::cauchy_stress_sym6`] of `L` points of this material at once (the
+    /// same results; the Ogden model runs the lanes side by side, see [`ogden_batch`], the
+    /// others one after the other).
+    #[inline]
+    pub fn cauchy_stress_sym6_lanes<const L: usize>(
+        &self,
+        f: &[Matrix3<f64>; L],
+        l: &[Matrix3<f64>; L],
+        step: &StepFactors,
+        states: &mut [PointState; L],
+    ) -> [tensor::Sym6; L] {
+        match self {
+            Solid::Ogden(m) => m.cauchy_stress_sym6_lanes(f, step, states),
+            _ => {
+                std::array::from_fn(|i| self.cauchy_stress_sym6(&f[i], &l[i], step, &mut states[i]))
+            }
+        }
+    }
+
     /// The Prony series of the model, if it has one with at least one term.
     pub fn prony(&self) -> Option<&PronySeries> {
         let p = match self {

@@ -13,6 +13,7 @@
 use nalgebra::{Matrix3, Vector3};
 
 use super::error::{invalid, positive, MaterialError};
+use super::fastmath;
 use super::tensor::{from_sym6, right_cauchy_green, sym_eigen3, Spectral3};
 use super::viscoelastic::{ElasticBase, Pk2Split, Pk2SplitSym6};
 use super::Moduli;
@@ -95,6 +96,11 @@ impl Ogden {
         self.d1
     }
 
+    /// The precomputed per-term constants (α_i/6, 2μ_i/α_i) of the stress.
+    pub(crate) fn stress_terms(&self) -> (&[f64], &[f64]) {
+        (&self.alpha_sixth, &self.coef)
+    }
+
     /// Principal isochoric Kirchhoff stresses τ̄_a (Pa) for the logarithms of the deviatoric
     /// principal stretches ln λ̄_a.
     #[inline]
@@ -118,22 +124,23 @@ impl Ogden {
     /// With ln J = Σ ln λ_a (consistent with the eigenvalues, so that the ln λ̄_a sum to zero
     /// exactly) and u = ln(x0/x1), v = ln(x1/x2): ln λ̄_0 = (2u + v)/6, ln λ̄_1 = (v − u)/6,
     /// ln λ̄_2 = −(u + 2v)/6, hence λ̄_2^α = 1/(λ̄_0^α λ̄_1^α): two logarithms and two
-    /// exponentials per term instead of three and three. `inv_w` holds 1/x_a.
+    /// exponentials per term instead of three and three, the inline [`fastmath`] ones (within
+    /// about 1 ulp of the library functions). `inv_w` holds 1/x_a.
     #[inline]
     fn kirchhoff_iso_from_eigenvalues(
         &self,
         w: &Vector3<f64>,
         inv_w: &Vector3<f64>,
     ) -> Vector3<f64> {
-        let u = (w[0] * inv_w[1]).ln();
-        let v = (w[1] * inv_w[2]).ln();
+        let u = fastmath::ln(w[0] * inv_w[1]);
+        let v = fastmath::ln(w[1] * inv_w[2]);
         // 6 ln λ̄_0 and 6 ln λ̄_1 (the factor 1/6 is folded into α_i/6).
         let l0 = 2.0 * u + v;
         let l1 = v - u;
         let mut tau = [0.0; 3];
         for (&a6, &k) in self.alpha_sixth.iter().zip(&self.coef) {
-            let p0 = (a6 * l0).exp();
-            let p1 = (a6 * l1).exp();
+            let p0 = fastmath::exp(a6 * l0);
+            let p1 = fastmath::exp(a6 * l1);
             let p2 = 1.0 / (p0 * p1);
             let mean = (p0 + p1 + p2) * (1.0 / 3.0);
             tau[0] += k * (p0 - mean);

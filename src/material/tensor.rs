@@ -249,49 +249,16 @@ impl Spectral3 {
     /// Decomposes the symmetric tensor `a` given in [`Sym6`] order `[xx, yy, zz, yz, xz, xy]`.
     #[inline]
     pub fn from_sym6(a: &Sym6) -> Self {
-        let (a00, a11, a22, a12, a02, a01) = (a[0], a[1], a[2], a[3], a[4], a[5]);
-        let q = (a00 + a11 + a22) * (1.0 / 3.0);
-        let b00 = a00 - q;
-        let b11 = a11 - q;
-        let b22 = a22 - q;
-        let off = a01 * a01 + a02 * a02 + a12 * a12;
-        let p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) * (1.0 / 6.0);
-        let p = p2.sqrt();
-        // The shift loses ≈ ε|q| absolutely: use Sylvester only when the deviation from a
-        // multiple of the identity is well resolved (p > 1e-7 |q|), else the eigenvectors.
-        if p2.is_finite() && p > 1e-7 * q.abs() {
-            let c00 = b11 * b22 - a12 * a12;
-            let c01 = a01 * b22 - a12 * a02;
-            let c02 = a01 * a12 - b11 * a02;
-            // det(B/p)/2, B = A − q I, with 1/p³ = p (1/p2)² (the square root and the
-            // division run in parallel).
-            let inv_p2 = 1.0 / p2;
-            let half_det = ((b00 * c00 - a01 * c01 + a02 * c02) * (0.5 * p * inv_p2 * inv_p2))
-                .clamp(-1.0, 1.0);
-            // Roots of β³ − 3β = 2r (r = half_det): β2 = 2 cos(acos(r)/3) and, by the
-            // symmetry r → −r, β → −β, β0 = −β2(−r); β1 = −(β0 + β2) (the roots sum to 0).
-            let beta2 = cubic_largest_root(half_det);
-            let beta0 = -cubic_largest_root(-half_det);
-            let beta1 = -(beta0 + beta2);
-            // Gaps in units of p: β1 − β0 and β2 − β1; the spread is β2 − β0 ≤ 2√3. A NaN
-            // (only possible at an exactly double root) fails the test: eigenvectors.
-            let gap = (beta1 - beta0).min(beta2 - beta1);
-            if gap > SYLVESTER_MIN_SEPARATION * (beta2 - beta0) {
-                let y = Vector3::new(p * beta0, p * beta1, p * beta2);
-                // B² (symmetric: six distinct entries).
-                let s00 = b00 * b00 + a01 * a01 + a02 * a02;
-                let s11 = a01 * a01 + b11 * b11 + a12 * a12;
-                let s22 = a02 * a02 + a12 * a12 + b22 * b22;
-                let s01 = b00 * a01 + a01 * b11 + a02 * a12;
-                let s02 = b00 * a02 + a01 * a12 + a02 * b22;
-                let s12 = a01 * a02 + b11 * a12 + a12 * b22;
-                return Spectral3::Separated {
-                    eig: y.add_scalar(q),
-                    y,
-                    b: Matrix3::new(b00, a01, a02, a01, b11, a12, a02, a12, b22),
-                    b2: Matrix3::new(s00, s01, s02, s01, s11, s12, s02, s12, s22),
-                };
-            }
+        let r = separated_parts(a);
+        if r.separated {
+            let [b00, b11, b22, a12, a02, a01] = r.b;
+            let [s00, s11, s22, s12, s02, s01] = r.b2;
+            return Spectral3::Separated {
+                eig: Vector3::from(r.eig),
+                y: Vector3::from(r.y),
+                b: Matrix3::new(b00, a01, a02, a01, b11, a12, a02, a12, b22),
+                b2: Matrix3::new(s00, s01, s02, s01, s11, s12, s02, s12, s22),
+            };
         }
         let (eig, vecs) = sym_eigen3(&from_sym6(a));
         Spectral3::Vectors { eig, vecs }
@@ -342,10 +309,93 @@ impl Spectral3 {
     }
 }
 
+/// The parts of the well-separated path of [`Spectral3`] (branch-free, so that several
+/// tensors can be decomposed side by side, see [`separated_parts`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SeparatedParts {
+    /// True when the eigenvalues are well separated (the [`Spectral3::Separated`] case);
+    /// otherwise the other fields are meaningless.
+    pub separated: bool,
+    /// Eigenvalues x_a, ascending.
+    pub eig: [f64; 3],
+    /// Shifted eigenvalues y_a = x_a − q (q = tr A/3).
+    pub y: [f64; 3],
+    /// B = A − q I in [`Sym6`] order.
+    pub b: Sym6,
+    /// B² in [`Sym6`] order.
+    pub b2: Sym6,
+}
+
+/// The well-separated decomposition of [`Spectral3`] of the symmetric `a` ([`Sym6`]),
+/// computed without branches; `separated` tells whether [`Spectral3::from_sym6`] takes this
+/// path (it then holds exactly these values).
+#[inline(always)]
+pub fn separated_parts(a: &Sym6) -> SeparatedParts {
+    let (a00, a11, a22, a12, a02, a01) = (a[0], a[1], a[2], a[3], a[4], a[5]);
+    let q = (a00 + a11 + a22) * (1.0 / 3.0);
+    let b00 = a00 - q;
+    let b11 = a11 - q;
+    let b22 = a22 - q;
+    let off = a01 * a01 + a02 * a02 + a12 * a12;
+    let p2 = (b00 * b00 + b11 * b11 + b22 * b22 + 2.0 * off) * (1.0 / 6.0);
+    let p = p2.sqrt();
+    // The shift loses ≈ ε|q| absolutely: use Sylvester only when the deviation from a
+    // multiple of the identity is well resolved (p > 1e-7 |q|), else the eigenvectors.
+    let resolved = p2.is_finite() && p > 1e-7 * q.abs();
+    let c00 = b11 * b22 - a12 * a12;
+    let c01 = a01 * b22 - a12 * a02;
+    let c02 = a01 * a12 - b11 * a02;
+    // det(B/p)/2, B = A − q I, with 1/p³ = p (1/p2)² (the square root and the division run
+    // in parallel).
+    let inv_p2 = 1.0 / p2;
+    let half_det =
+        ((b00 * c00 - a01 * c01 + a02 * c02) * (0.5 * p * inv_p2 * inv_p2)).clamp(-1.0, 1.0);
+    // Roots of β³ − 3β = 2r (r = half_det): β2 = 2 cos(acos(r)/3) and, by the symmetry
+    // r → −r, β → −β, β0 = −β2(−r); β1 = −(β0 + β2) (the roots sum to 0).
+    let beta2 = cubic_largest_root(half_det);
+    let beta0 = -cubic_largest_root(-half_det);
+    let beta1 = -(beta0 + beta2);
+    // Gaps in units of p: β1 − β0 and β2 − β1; the spread is β2 − β0 ≤ 2√3. A NaN (only
+    // possible at an exactly double root) fails the test: eigenvectors.
+    let gap = (beta1 - beta0).min(beta2 - beta1);
+    let separated = resolved && gap > SYLVESTER_MIN_SEPARATION * (beta2 - beta0);
+    let y = [p * beta0, p * beta1, p * beta2];
+    // B² (symmetric: six distinct entries).
+    let s00 = b00 * b00 + a01 * a01 + a02 * a02;
+    let s11 = a01 * a01 + b11 * b11 + a12 * a12;
+    let s22 = a02 * a02 + a12 * a12 + b22 * b22;
+    let s01 = b00 * a01 + a01 * b11 + a02 * a12;
+    let s02 = b00 * a02 + a01 * a12 + a02 * b22;
+    let s12 = a01 * a02 + b11 * a12 + a12 * b22;
+    SeparatedParts {
+        separated,
+        eig: [y[0] + q, y[1] + q, y[2] + q],
+        y,
+        b: [b00, b11, b22, a12, a02, a01],
+        b2: [s00, s11, s22, s12, s02, s01],
+    }
+}
+
+/// Σ_a w_a P_a from [`SeparatedParts`] (the [`Spectral3::synthesize_sym6`] of the
+/// separated case, the same operations).
+#[inline(always)]
+pub fn synthesize_separated(r: &SeparatedParts, w: &[f64; 3]) -> Sym6 {
+    let (k0, k1, k2) = sylvester_coefficients(&Vector3::from(r.y), &Vector3::from(*w));
+    let (b, b2) = (&r.b, &r.b2);
+    [
+        k0 + k1 * b[0] + k2 * b2[0],
+        k0 + k1 * b[1] + k2 * b2[1],
+        k0 + k1 * b[2] + k2 * b2[2],
+        k1 * b[3] + k2 * b2[3],
+        k1 * b[4] + k2 * b2[4],
+        k1 * b[5] + k2 * b2[5],
+    ]
+}
+
 /// Coefficients (k0, k1, k2) of Σ_a w_a P_a = k0 I + k1 B + k2 B² for the shifted eigenvalues
 /// y_a of B (Sylvester's formula, see [`Spectral3`]).
 #[inline]
-fn sylvester_coefficients(y: &Vector3<f64>, w: &Vector3<f64>) -> (f64, f64, f64) {
+pub(crate) fn sylvester_coefficients(y: &Vector3<f64>, w: &Vector3<f64>) -> (f64, f64, f64) {
     let (y0, y1, y2) = (y[0], y[1], y[2]);
     // The reciprocals depend on the eigenvalues only, not on the weights (which usually
     // come last): multiplying keeps the divisions off the critical path.
@@ -369,7 +419,7 @@ fn sylvester_coefficients(y: &Vector3<f64>, w: &Vector3<f64>) -> (f64, f64, f64)
 /// it. Closer roots are ill-conditioned in r for any method, and [`Spectral3`] falls back to
 /// [`sym_eigen3`] there.
 #[inline]
-fn cubic_largest_root(r: f64) -> f64 {
+pub(crate) fn cubic_largest_root(r: f64) -> f64 {
     const C: [f64; 10] = [
         1.000_000_001_091_846_8,
         0.816_496_425_880_948_6,

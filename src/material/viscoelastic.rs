@@ -95,6 +95,35 @@ impl<B: ElasticBase> Viscoelastic<B> {
     }
 }
 
+/// The Prony update of the module doc for `N` terms: the histories h_i of `state` advanced
+/// with the increment S0(n+1) − S0(n) (`s0` the new relaxed stress), the total
+/// S = S_e + g_∞ S0 + Σ_i h_i written to `s` (Pa, `e` = S_e), and `s0` stored as the new
+/// previous value.
+#[inline(always)]
+pub(crate) fn prony_update<const N: usize>(
+    step: &StepFactors,
+    state: &mut PointState,
+    e: &Sym6,
+    s0: &Sym6,
+    s: &mut Sym6,
+) {
+    // Increment of the relaxed stress over the step, shared by all terms.
+    let mut ds = [0.0; 6];
+    for k in 0..6 {
+        s[k] = e[k] + step.g_inf * s0[k];
+        ds[k] = s0[k] - state.s0_prev[k];
+    }
+    for t in 0..N {
+        let (a, b) = (step.decay[t], step.gain[t]);
+        let h = &mut state.history[t];
+        for k in 0..6 {
+            h[k] = a * h[k] + b * ds[k];
+            s[k] += h[k];
+        }
+    }
+    state.s0_prev = *s0;
+}
+
 impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
     fn step_factors(&self, dt: f64) -> StepFactors {
         self.prony.step_factors(dt)
@@ -134,21 +163,13 @@ impl<B: ElasticBase> SolidMaterial for Viscoelastic<B> {
                 s[k] = e[k] + s0[k];
             }
         } else {
-            // Increment of the relaxed stress over the step, shared by all terms.
-            let mut ds = [0.0; 6];
-            for k in 0..6 {
-                s[k] = e[k] + step.g_inf * s0[k];
-                ds[k] = s0[k] - state.s0_prev[k];
+            // The term count as a constant, so that the update unrolls (same operations).
+            match n.min(MAX_PRONY_TERMS) {
+                1 => prony_update::<1>(step, state, &e, &s0, &mut s),
+                2 => prony_update::<2>(step, state, &e, &s0, &mut s),
+                3 => prony_update::<3>(step, state, &e, &s0, &mut s),
+                _ => prony_update::<MAX_PRONY_TERMS>(step, state, &e, &s0, &mut s),
             }
-            for t in 0..n.min(MAX_PRONY_TERMS) {
-                let (a, b) = (step.decay[t], step.gain[t]);
-                let h = &mut state.history[t];
-                for k in 0..6 {
-                    h[k] = a * h[k] + b * ds[k];
-                    s[k] += h[k];
-                }
-            }
-            state.s0_prev = s0;
         }
         let mut sig = push_forward_sym6(f, &s, 1.0 / j);
         sig[0] += split.pressure;

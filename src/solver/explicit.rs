@@ -128,6 +128,35 @@ use crate::material::tensor::{from_sym6, Sym6};
 use crate::material::{PointState, Solid, SolidMaterial, StepFactors};
 use crate::mesh::MidsideTie;
 
+/// Hexahedra per side-by-side material call (see [`crate::material::ogden_batch`]).
+const HEX_LANES: usize = 2;
+
+/// The results of one hexahedron: (stored hourglass energy, J, forces finite, Cauchy stress,
+/// bulk-viscous dissipation).
+type HexResult = (f64, f64, bool, Sym6, f64);
+
+/// The kinematics of one hexahedron, between [`Model`]'s kinematic and force phases.
+struct HexKinematics {
+    /// Displacement modes ŝu (m).
+    su: hex_modal::Modes,
+    /// Mean displacement gradient G.
+    g: [[f64; 3]; 3],
+    /// Deformation gradient F = I + G.
+    f: Matrix3<f64>,
+    /// Current volume gradients E_k (m²).
+    em: hex_modal::ModeVecs6,
+    /// Current volume (m³).
+    vol: f64,
+    /// J = min(V/V0, det F).
+    j: f64,
+    /// Velocity gradient (1/s); zeros unless the material reads it.
+    l: Matrix3<f64>,
+    /// tr L (1/s).
+    rate: f64,
+    /// Material index.
+    material: usize,
+}
+
 /// Elements per parallel work item.
 const CHUNK: usize = 256;
 /// Nodes per parallel work item.
@@ -1589,6 +1618,20 @@ impl Model {
         point: &mut PointState,
         out: &mut [[f64; 3]],
     ) -> (f64, f64, bool, Sym6, f64) {
+        let k = self.hex_kinematics(e, u, v);
+        if !is_positive(k.j) {
+            out.fill([0.0; 3]);
+            return (0.0, k.j, true, [0.0; 6], 0.0);
+        }
+        let m = k.material;
+        let sig6 = self.materials[m].cauchy_stress_sym6(&k.f, &k.l, &self.step_factors[m], point);
+        self.hex_finish(e, &k, sig6, out)
+    }
+
+    /// The kinematics of hexahedron `e` ([`Self::hex_element`] before the material): modes,
+    /// F, volume gradients, J (possibly ≤ 0: the caller checks) and L or its trace.
+    #[inline(always)]
+    fn hex_kinematics(&self, e: usize, u: &[[f64; 3]], v: &[[f64; 3]]) -> HexKinematics {
         let conn = &self.mesh.hex[e];
         let r = &self.hex_ref[e];
         let su = hex_modal::gather_modes(conn, u);
@@ -1609,24 +1652,81 @@ impl Model {
         let (em, w) = hex_modal::volume_modes(&r.current_modes(&su));
         let vol = w * (1.0 / 192.0);
         let j = (vol / self.hex_v0[e]).min(f.determinant());
-        if !is_positive(j) {
-            out.fill([0.0; 3]);
-            return (0.0, j, true, [0.0; 6], 0.0);
+        // L = (1/V) Σ_I v_I ⊗ ∂V/∂x_I = (1/W) Σ_k ŝv_k ⊗ E_k; only its trace (the same
+        // sums) unless the material reads L.
+        let material = self.mesh.hex_material[e] as usize;
+        let (l, rate) = if self.materials[material].reads_velocity_gradient() {
+            let lv = hex_modal::mode_outer_sum(&sv, &em);
+            let l = kernel::velocity_gradient(&lv, 1.0 / w);
+            (l, l.trace())
+        } else {
+            let d = hex_modal::mode_outer_diagonal(&sv, &em);
+            (Matrix3::zeros(), kernel::rate_of_volume(&d, 1.0 / w))
+        };
+        HexKinematics {
+            su,
+            g,
+            f,
+            em,
+            vol,
+            j,
+            l,
+            rate,
+            material,
         }
-        // L = (1/V) Σ_I v_I ⊗ ∂V/∂x_I = (1/W) Σ_k ŝv_k ⊗ E_k.
-        let lv = hex_modal::mode_outer_sum(&sv, &em);
-        let l = kernel::velocity_gradient(&lv, 1.0 / w);
-        let m = self.mesh.hex_material[e] as usize;
-        let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
-        let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[e], vol);
+    }
+
+    /// The rest of [`Self::hex_element`] after the material returned the Cauchy stress
+    /// `sig6`: bulk viscosity, nodal forces into `out`, and the element's results.
+    #[inline(always)]
+    fn hex_finish(
+        &self,
+        e: usize,
+        k: &HexKinematics,
+        sig6: Sym6,
+        out: &mut [[f64; 3]],
+    ) -> (f64, f64, bool, Sym6, f64) {
+        let (q, bulk) = self.bulk_pressure_rate(k.rate, k.material, self.elem_len0[e], k.vol);
         let s = from_sym6(&sig6) - Matrix3::identity() * q;
         let kq = if self.config.hourglass > 0.0 {
             self.hex_k0[e] * (1.0 / 64.0)
         } else {
             0.0
         };
-        let (ehg, finite) = hex_modal::nodal_forces(r, &su, &g, &em, &s, kq, out);
-        (ehg, j, finite, sig6, bulk)
+        let (ehg, finite) =
+            hex_modal::nodal_forces(&self.hex_ref[e], &k.su, &k.g, &k.em, &s, kq, out);
+        (ehg, k.j, finite, sig6, bulk)
+    }
+
+    /// [`Self::hex_element`] of the `HEX_LANES` elements from `e0` (their point states
+    /// `points`, forces `out`, 8 blocks each), with one side-by-side material call when they
+    /// share the material and none is inverted; `None` (nothing written) otherwise. The
+    /// results are bit-identical to one element at a time.
+    #[inline]
+    fn hex_lanes(
+        &self,
+        e0: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        points: &mut [PointState; HEX_LANES],
+        out: &mut [[f64; 3]],
+    ) -> Option<[HexResult; HEX_LANES]> {
+        // Written out for two lanes: arrays of the large kinematics built by closures cost
+        // copies.
+        let k0 = self.hex_kinematics(e0, u, v);
+        let k1 = self.hex_kinematics(e0 + 1, u, v);
+        let m = k0.material;
+        if !(k1.material == m && is_positive(k0.j) && is_positive(k1.j)) {
+            return None;
+        }
+        let f = [k0.f, k1.f];
+        let l = [k0.l, k1.l];
+        let sig = self.materials[m].cauchy_stress_sym6_lanes(&f, &l, &self.step_factors[m], points);
+        let (o0, o1) = out.split_at_mut(8);
+        Some([
+            self.hex_finish(e0, &k0, sig[0], o0),
+            self.hex_finish(e0 + 1, &k1, sig[1], o1),
+        ])
     }
 
     /// Bulk-viscous pressure q (Pa) and the step's dissipation Δt q (−V̇) (J) of an element
@@ -1634,20 +1734,20 @@ impl Model {
     /// gradient `l` (see [`BulkViscosity`]); (0, 0) in expansion or when off.
     #[inline]
     fn bulk_pressure(&self, l: &Matrix3<f64>, m: usize, len: f64, vol: f64) -> (f64, f64) {
+        self.bulk_pressure_rate(l.trace(), m, len, vol)
+    }
+
+    /// [`Self::bulk_pressure`] from the volumetric strain rate `rate` = tr L (1/s).
+    #[inline]
+    fn bulk_pressure_rate(&self, rate: f64, m: usize, len: f64, vol: f64) -> (f64, f64) {
         match self.config.bulk_viscosity {
-            Some(bv) => {
-                let rate = l.trace();
-                if rate < 0.0 {
-                    let q = self.density[m]
-                        * len
-                        * (bv.quadratic * len * rate * rate
-                            - bv.linear * self.wave_speed[m] * rate);
-                    (q, -self.dt * q * rate * vol)
-                } else {
-                    (0.0, 0.0)
-                }
+            Some(bv) if rate < 0.0 => {
+                let q = self.density[m]
+                    * len
+                    * (bv.quadratic * len * rate * rate - bv.linear * self.wave_speed[m] * rate);
+                (q, -self.dt * q * rate * vol)
             }
-            None => (0.0, 0.0),
+            _ => (0.0, 0.0),
         }
     }
 
@@ -1697,13 +1797,19 @@ impl Model {
         }
         // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I.
         let inv_vol = 1.0 / vol;
-        let lv = kernel::outer_sum_nodes(&ve, &d);
-        let l = kernel::velocity_gradient(&lv, inv_vol);
         let m = self.mesh.tet_material[e] as usize;
+        let (l, rate) = if self.materials[m].reads_velocity_gradient() {
+            let lv = kernel::outer_sum_nodes(&ve, &d);
+            let l = kernel::velocity_gradient(&lv, inv_vol);
+            (l, l.trace())
+        } else {
+            let dg = kernel::outer_diagonal_nodes(&ve, &d);
+            (Matrix3::zeros(), kernel::rate_of_volume(&dg, inv_vol))
+        };
         let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
         let sigma = from_sym6(&sig6);
         let nh = self.mesh.hex.len();
-        let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[nh + e], vol);
+        let (q, bulk) = self.bulk_pressure_rate(rate, m, self.elem_len0[nh + e], vol);
         if q != 0.0 {
             stress_forces(&(sigma - Matrix3::identity() * q), &d, out);
         } else {
@@ -1827,12 +1933,30 @@ impl Model {
             .zip(hex_fail.par_chunks_mut(CHUNK))
             .enumerate()
             .for_each(|(c, (((fc, pc), hc), flc))| {
-                for (k, p) in pc.iter_mut().enumerate() {
+                // Groups of HEX_LANES elements share one side-by-side material call where
+                // they can (same results), else one element at a time.
+                let mut k = 0;
+                while k < pc.len() {
+                    if k + HEX_LANES <= pc.len() {
+                        let pts: &mut [PointState; HEX_LANES] = (&mut pc[k..k + HEX_LANES])
+                            .try_into()
+                            .expect("HEX_LANES states");
+                        let block = &mut fc[8 * k..8 * (k + HEX_LANES)];
+                        if let Some(res) = self.hex_lanes(c * CHUNK + k, u, v, pts, block) {
+                            for (i, (ehg, j, finite, st, bulk)) in res.into_iter().enumerate() {
+                                hc[k + i] = ehg;
+                                mark(&mut flc[k + i], j, finite, st, bulk);
+                            }
+                            k += HEX_LANES;
+                            continue;
+                        }
+                    }
                     let e = c * CHUNK + k;
                     let (ehg, j, finite, st, bulk) =
-                        self.hex_element(e, u, v, p, &mut fc[8 * k..8 * k + 8]);
+                        self.hex_element(e, u, v, &mut pc[k], &mut fc[8 * k..8 * k + 8]);
                     hc[k] = ehg;
                     mark(&mut flc[k], j, finite, st, bulk);
+                    k += 1;
                 }
             });
         match self.config.tet {

@@ -170,6 +170,21 @@ pub fn mode_outer_sum(a: &Modes, b: &ModeVecs6) -> [[f64; 3]; 3] {
     m
 }
 
+/// The diagonal of [`mode_outer_sum`], Σ_k a[r][k] b[k − 1][r] (the same sums in the same
+/// order).
+#[inline(always)]
+pub fn mode_outer_diagonal(a: &Modes, b: &ModeVecs6) -> [f64; 3] {
+    let mut d = [0.0; 3];
+    for r in 0..3 {
+        let mut acc = 0.0;
+        for k in 1..7 {
+            acc += a[r][k] * b[k - 1][r];
+        }
+        d[r] = acc;
+    }
+    d
+}
+
 /// Reference data of one hexahedron for the modal kernel.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct HexReference {
@@ -255,19 +270,22 @@ pub fn nodal_forces(
             fm[c][k] += dot(&ss[c], ek) - dot(&rm[c], bk);
         }
     }
+    // Finite check on the modal parts (modes 1..7; mode 0 is zero): x · 0 is NaN exactly for
+    // a non-finite x, and the nodal forces, sums of ± the modal parts, are all finite if
+    // these are (short of an overflow at ~1e308) and all non-finite otherwise.
     let mut nan = [0.0; 8];
-    for fc in fm.iter_mut() {
-        transpose_butterfly(fc);
-        for i in 0..8 {
-            // x · 0 is NaN exactly for a non-finite x.
+    for fc in fm.iter() {
+        for i in 1..8 {
             nan[i] += fc[i] * 0.0;
         }
+    }
+    for fc in fm.iter_mut() {
+        transpose_butterfly(fc);
     }
     for k in 0..8 {
         out[LANE_NODE[k]] = [fm[0][k], fm[1][k], fm[2][k]];
     }
-    let finite =
-        !((nan[0] + nan[1]) + (nan[2] + nan[3]) + (nan[4] + nan[5]) + (nan[6] + nan[7])).is_nan();
+    let finite = !((nan[1] + nan[2]) + (nan[3] + nan[4]) + (nan[5] + nan[6]) + nan[7]).is_nan();
     (0.5 * kq * energy, finite)
 }
 

@@ -20,6 +20,25 @@ pub fn velocity_gradient(lv: &[[f64; 3]; 3], inv_vol: f64) -> Matrix3<f64> {
     )
 }
 
+/// tr L = Σ_r d_r · `inv_vol` for the diagonal d_r of Σ_I v_I ⊗ ∂V/∂x_I (1/s), with the
+/// same rounding as `velocity_gradient(lv, inv_vol).trace()`.
+#[inline(always)]
+pub fn rate_of_volume(d: &[f64; 3], inv_vol: f64) -> f64 {
+    d[0] * inv_vol + d[1] * inv_vol + d[2] * inv_vol
+}
+
+/// The diagonal of [`outer_sum_nodes`], Σ_I a_I[r] b_I[r] (the same sums in the same order).
+#[inline(always)]
+pub fn outer_diagonal_nodes<const N: usize>(a: &[[f64; 3]; N], b: &[[f64; 3]; N]) -> [f64; 3] {
+    let mut d = [0.0; 3];
+    for i in 0..N {
+        for r in 0..3 {
+            d[r] += a[i][r] * b[i][r];
+        }
+    }
+    d
+}
+
 /// Σ_I a_I ⊗ b_I (N nodes, node-major arrays), summed in node order, as a matrix.
 #[inline(always)]
 pub fn outer_sum_nodes<const N: usize>(a: &[[f64; 3]; N], b: &[[f64; 3]; N]) -> [[f64; 3]; 3] {
