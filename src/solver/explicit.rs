@@ -135,6 +135,24 @@ const HEX_LANES: usize = 2;
 /// bulk-viscous dissipation).
 type HexResult = (f64, f64, bool, Sym6, f64);
 
+/// The kinematics of one tetrahedron, between [`Model`]'s kinematic and force phases.
+struct TetKinematics {
+    /// Current volume derivatives ∂V/∂x_I (m²).
+    d: [[f64; 3]; 4],
+    /// Current volume (m³).
+    vol: f64,
+    /// J = V/V0.
+    j: f64,
+    /// Deformation gradient (F-bar scaled with the averaged J̄).
+    f: Matrix3<f64>,
+    /// Velocity gradient (1/s); zeros unless the material reads it.
+    l: Matrix3<f64>,
+    /// tr L (1/s).
+    rate: f64,
+    /// Material index.
+    material: usize,
+}
+
 /// The kinematics of one hexahedron, between [`Model`]'s kinematic and force phases.
 struct HexKinematics {
     /// Displacement modes ŝu (m).
@@ -610,14 +628,14 @@ pub struct Model {
     bound_moduli: Vec<(f64, f64)>,
 }
 
-#[inline]
+#[inline(always)]
 fn gather<const N: usize>(conn: &[u32; N], a: &[[f64; 3]]) -> [[f64; 3]; N] {
     std::array::from_fn(|i| a[conn[i] as usize])
 }
 
 /// Current nodal coordinates x = X + u of an element: reference `nodes` plus the element's
 /// gathered displacements `ue`.
-#[inline]
+#[inline(always)]
 fn current<const N: usize>(
     conn: &[u32; N],
     nodes: &[[f64; 3]],
@@ -1752,7 +1770,7 @@ impl Model {
     }
 
     /// Current coordinates, displacements and velocities of tetrahedron `e`.
-    #[inline]
+    #[inline(always)]
     fn tet_fields(&self, e: usize, u: &[[f64; 3]], v: &[[f64; 3]]) -> [[[f64; 3]; 4]; 3] {
         let conn = &self.mesh.tet[e];
         let ue = gather(conn, u);
@@ -1772,13 +1790,36 @@ impl Model {
         point: &mut PointState,
         out: &mut [[f64; 3]],
     ) -> (f64, bool, Sym6, f64) {
+        match self.tet_kinematics(e, u, v, jbar) {
+            Err(j) => {
+                out.fill([0.0; 3]);
+                (j, true, [0.0; 6], 0.0)
+            }
+            Ok(k) => {
+                let m = k.material;
+                let sig6 =
+                    self.materials[m].cauchy_stress_sym6(&k.f, &k.l, &self.step_factors[m], point);
+                self.tet_finish(e, &k, sig6, out)
+            }
+        }
+    }
+
+    /// The kinematics of tetrahedron `e` ([`Self::tet_element`] before the material), or
+    /// `Err(min(J, J̄))` for an inverted element (J or J̄ ≤ 0).
+    #[inline(always)]
+    fn tet_kinematics(
+        &self,
+        e: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        jbar: Option<f64>,
+    ) -> Result<TetKinematics, f64> {
         let [x, ue, ve] = self.tet_fields(e, u, v);
         let (d, vol) = tet4::volume_derivatives(&x);
         let j = vol / self.tet_v0[e];
         let jb = jbar.unwrap_or(j);
         if !is_positive(j) || !is_positive(jb) {
-            out.fill([0.0; 3]);
-            return (j.min(jb), true, [0.0; 6], 0.0);
+            return Err(j.min(jb));
         }
         let g = kernel::outer_sum_nodes(&ue, &self.tet_b0[e]);
         let mut f = Matrix3::new(
@@ -1795,10 +1836,11 @@ impl Model {
         if jbar.is_some() {
             f *= kernel::cbrt(jb / j);
         }
-        // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I.
+        // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I; only its trace (the same sums) unless
+        // the material reads L.
         let inv_vol = 1.0 / vol;
-        let m = self.mesh.tet_material[e] as usize;
-        let (l, rate) = if self.materials[m].reads_velocity_gradient() {
+        let material = self.mesh.tet_material[e] as usize;
+        let (l, rate) = if self.materials[material].reads_velocity_gradient() {
             let lv = kernel::outer_sum_nodes(&ve, &d);
             let l = kernel::velocity_gradient(&lv, inv_vol);
             (l, l.trace())
@@ -1806,16 +1848,65 @@ impl Model {
             let dg = kernel::outer_diagonal_nodes(&ve, &d);
             (Matrix3::zeros(), kernel::rate_of_volume(&dg, inv_vol))
         };
-        let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
+        Ok(TetKinematics {
+            d,
+            vol,
+            j,
+            f,
+            l,
+            rate,
+            material,
+        })
+    }
+
+    /// The rest of [`Self::tet_element`] after the material returned `sig6`.
+    #[inline(always)]
+    fn tet_finish(
+        &self,
+        e: usize,
+        k: &TetKinematics,
+        sig6: Sym6,
+        out: &mut [[f64; 3]],
+    ) -> (f64, bool, Sym6, f64) {
         let sigma = from_sym6(&sig6);
         let nh = self.mesh.hex.len();
-        let (q, bulk) = self.bulk_pressure_rate(rate, m, self.elem_len0[nh + e], vol);
+        let (q, bulk) = self.bulk_pressure_rate(k.rate, k.material, self.elem_len0[nh + e], k.vol);
         if q != 0.0 {
-            stress_forces(&(sigma - Matrix3::identity() * q), &d, out);
+            stress_forces(&(sigma - Matrix3::identity() * q), &k.d, out);
         } else {
-            stress_forces(&sigma, &d, out);
+            stress_forces(&sigma, &k.d, out);
         }
-        (j, finite_block(out), sig6, bulk)
+        (k.j, finite_block(out), sig6, bulk)
+    }
+
+    /// [`Self::tet_element`] of the two tetrahedra `e0`, `e0 + 1` (averaged volume ratios
+    /// `jbar`, states `points`, forces `out`, 4 blocks each) with one side-by-side material
+    /// call when they share the material and neither is inverted; `None` (nothing written)
+    /// otherwise. Bit-identical to one element at a time.
+    #[inline]
+    fn tet_lanes(
+        &self,
+        e0: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        jbar: [Option<f64>; 2],
+        points: &mut [PointState; 2],
+        out: &mut [[f64; 3]],
+    ) -> Option<[(f64, bool, Sym6, f64); 2]> {
+        let k0 = self.tet_kinematics(e0, u, v, jbar[0]).ok()?;
+        let k1 = self.tet_kinematics(e0 + 1, u, v, jbar[1]).ok()?;
+        let m = k0.material;
+        if k1.material != m {
+            return None;
+        }
+        let f = [k0.f, k1.f];
+        let l = [k0.l, k1.l];
+        let sig = self.materials[m].cauchy_stress_sym6_lanes(&f, &l, &self.step_factors[m], points);
+        let (o0, o1) = out.split_at_mut(4);
+        Some([
+            self.tet_finish(e0, &k0, sig[0], o0),
+            self.tet_finish(e0 + 1, &k1, sig[1], o1),
+        ])
     }
 
     /// Quadratic tetrahedron kernel ([`tet10::element_forces`]) of element `e`.
@@ -2010,18 +2101,43 @@ impl Model {
                     .zip(tet_fail.par_chunks_mut(CHUNK))
                     .enumerate()
                     .for_each(|(c, ((fc, pc), flc))| {
-                        for (k, p) in pc.iter_mut().enumerate() {
-                            let e = c * CHUNK + k;
+                        let jbar = |e: usize| {
                             let s = &self.tet_slot[e];
                             let javg = 0.25
                                 * (sj[s[0] as usize]
                                     + sj[s[1] as usize]
                                     + sj[s[2] as usize]
                                     + sj[s[3] as usize]);
-                            let jb = (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e];
-                            let (j, finite, st, bulk) =
-                                self.tet_element(e, u, v, Some(jb), p, &mut fc[4 * k..4 * k + 4]);
+                            (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e]
+                        };
+                        // Pairs share one side-by-side material call where they can (same
+                        // results), else one element at a time.
+                        let mut k = 0;
+                        while k < pc.len() {
+                            let e = c * CHUNK + k;
+                            if k + 2 <= pc.len() {
+                                let pts: &mut [PointState; 2] =
+                                    (&mut pc[k..k + 2]).try_into().expect("two states");
+                                let jb = [Some(jbar(e)), Some(jbar(e + 1))];
+                                let block = &mut fc[4 * k..4 * k + 8];
+                                if let Some(res) = self.tet_lanes(e, u, v, jb, pts, block) {
+                                    for (i, (j, finite, st, bulk)) in res.into_iter().enumerate() {
+                                        mark(&mut flc[k + i], j, finite, st, bulk);
+                                    }
+                                    k += 2;
+                                    continue;
+                                }
+                            }
+                            let (j, finite, st, bulk) = self.tet_element(
+                                e,
+                                u,
+                                v,
+                                Some(jbar(e)),
+                                &mut pc[k],
+                                &mut fc[4 * k..4 * k + 4],
+                            );
                             mark(&mut flc[k], j, finite, st, bulk);
+                            k += 1;
                         }
                     });
             }
