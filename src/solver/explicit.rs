@@ -2467,3 +2467,114 @@ impl Model {
         self.check(state, scratch)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::{Material, MaterialLibrary};
+    use crate::solver::block;
+
+    fn brain() -> Solid {
+        match MaterialLibrary::default().get("brain_white").unwrap() {
+            Material::Solid(s) => s.clone(),
+            Material::Membrane(_) => unreachable!("brain_white is a solid"),
+        }
+    }
+
+    /// A smooth shear and volume change with a rough part (m, m/s), so that neighbouring
+    /// elements see distinct stretches and both compress and expand.
+    fn motion(x: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let rough = |i: usize, k: f64| ((i as f64 + 1.0) * k).sin();
+        let u = x
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                [
+                    0.05 * p[1] + 2e-4 * rough(i, 0.37),
+                    -0.03 * p[2] + 2e-4 * rough(i, 1.3),
+                    0.02 * p[0] + 2e-4 * rough(i, 2.1),
+                ]
+            })
+            .collect();
+        let v = x
+            .iter()
+            .enumerate()
+            .map(|(i, p)| [3.0 * p[2] + rough(i, 0.7), -2.0 * p[0], 0.5 * rough(i, 1.9)])
+            .collect();
+        (u, v)
+    }
+
+    #[test]
+    fn element_pairs_match_single_elements() {
+        let n = [5, 3, 3];
+        let hex = block::hexahedra(n);
+        let nh = hex.len();
+        let mesh = Mesh {
+            nodes: block::nodes(n, [0.05, 0.03, 0.03]),
+            hex_material: vec![0; nh],
+            hex,
+            ..Mesh::default()
+        };
+        let model = Model::new(mesh, vec![brain()], SolverConfig::default()).unwrap();
+        let (u, v) = motion(&model.mesh().nodes);
+        let mut points = model.initial_state().hex_points;
+        let mut pairs = 0;
+        // Twice, so that the second pass starts from a Prony history.
+        for _ in 0..2 {
+            for e in (0..nh - 1).step_by(2) {
+                let mut p1 = [points[e], points[e + 1]];
+                let mut p2 = p1;
+                let (mut o1, mut o2) = ([[0.0; 3]; 16], [[0.0; 3]; 16]);
+                let got = model
+                    .hex_lanes(e, &u, &v, &mut p1, &mut o1)
+                    .expect("a pair");
+                let (a, b) = o2.split_at_mut(8);
+                let want = [
+                    model.hex_element(e, &u, &v, &mut p2[0], a),
+                    model.hex_element(e + 1, &u, &v, &mut p2[1], b),
+                ];
+                assert_eq!(got, want, "hexahedra {e}, {}", e + 1);
+                assert_eq!(o1, o2);
+                assert_eq!(p1, p2);
+                assert_ne!(p1[0].s0_prev, [0.0; 6]);
+                points[e] = p1[0];
+                points[e + 1] = p1[1];
+                pairs += 1;
+            }
+        }
+        assert!(pairs > 10);
+
+        let tet = block::tetrahedra([3, 3, 2]);
+        let nt = tet.len();
+        let mesh = Mesh {
+            nodes: block::nodes([3, 3, 2], [0.03, 0.03, 0.02]),
+            tet_material: vec![0; nt],
+            tet,
+            ..Mesh::default()
+        };
+        let model = Model::new(mesh, vec![brain()], SolverConfig::default()).unwrap();
+        let (u, v) = motion(&model.mesh().nodes);
+        let mut points = model.initial_state().tet_points;
+        for pass in 0..2 {
+            for e in (0..nt - 1).step_by(2) {
+                let jb = [Some(1.0 + 1e-3 * pass as f64), Some(0.999)];
+                let mut p1 = [points[e], points[e + 1]];
+                let mut p2 = p1;
+                let (mut o1, mut o2) = ([[0.0; 3]; 8], [[0.0; 3]; 8]);
+                let got = model
+                    .tet_lanes(e, &u, &v, jb, &mut p1, &mut o1)
+                    .expect("a pair");
+                let (a, b) = o2.split_at_mut(4);
+                let want = [
+                    model.tet_element(e, &u, &v, jb[0], &mut p2[0], a),
+                    model.tet_element(e + 1, &u, &v, jb[1], &mut p2[1], b),
+                ];
+                assert_eq!(got, want, "tetrahedra {e}, {}", e + 1);
+                assert_eq!(o1, o2);
+                assert_eq!(p1, p2);
+                points[e] = p1[0];
+                points[e + 1] = p1[1];
+            }
+        }
+    }
+}
