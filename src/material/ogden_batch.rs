@@ -236,6 +236,59 @@ mod tests {
         }
     }
 
+    /// A straightforward evaluation of the first step from rest: eigenvectors of C, the
+    /// library exp/ln, S0 = Σ_a τ̄_a/x_a N_a⊗N_a, S = (g_∞ + Σ b_i) S0 and
+    /// σ = F S Fᵀ/J + p I.
+    fn reference(m: &Viscoelastic<Ogden>, f: &Matrix3<f64>, step: &StepFactors) -> Matrix3<f64> {
+        let o = m.base();
+        let c = f.transpose() * f;
+        let (x, n) = crate::material::tensor::sym_eigen3(&c);
+        let j = f.determinant();
+        let ln_j3 = j.ln() / 3.0;
+        let ln_bar = [
+            0.5 * x[0].ln() - ln_j3,
+            0.5 * x[1].ln() - ln_j3,
+            0.5 * x[2].ln() - ln_j3,
+        ];
+        let tau = o.principal_kirchhoff_iso(&ln_bar);
+        let mut s0 = Matrix3::zeros();
+        for a in 0..3 {
+            let na = n.column(a);
+            s0 += (tau[a] / x[a]) * na * na.transpose();
+        }
+        let factor = step.g_inf + step.gain[..step.n].iter().sum::<f64>();
+        let p = 2.0 / o.d1() * (j - 1.0);
+        f * (factor * s0) * f.transpose() / j + Matrix3::identity() * p
+    }
+
+    #[test]
+    fn fast_stress_matches_a_straightforward_evaluation() {
+        let mut rng = Rng(0x2545_F491_4F6C_DD1D);
+        let mut worst: f64 = 0.0;
+        for m in &materials() {
+            let step = m.step_factors(1e-6);
+            for s in 0..3000 {
+                // Stretches 0.7 … 1.3: distinct, close, equal, nearly triple, nearly 1.
+                let f = random_f(&mut rng, s % 5);
+                let want = reference(m, &f, &step);
+                let mut state = PointState::default();
+                let got = crate::material::tensor::from_sym6(&m.cauchy_stress_sym6(
+                    &f,
+                    &Matrix3::zeros(),
+                    &step,
+                    &mut state,
+                ));
+                // Relative to the deviatoric and the volumetric scale of this point.
+                let p = 2.0 / m.base().d1() * (f.determinant() - 1.0);
+                let scale = (want - Matrix3::identity() * p).norm() + p.abs();
+                let err = (got - want).norm() / scale;
+                assert!(err < 1e-12, "kind {}: {err:e}\n{got}\n{want}", s % 5);
+                worst = worst.max(err);
+            }
+        }
+        assert!(worst > 0.0 && worst < 1e-12, "{worst:e}");
+    }
+
     #[test]
     fn lanes_are_bit_identical_to_one_point_calls() {
         let mut rng = Rng(0x9E37_79B9_7F4A_7C15);
