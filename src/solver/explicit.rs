@@ -128,6 +128,53 @@ use crate::material::tensor::{from_sym6, Sym6};
 use crate::material::{PointState, Solid, SolidMaterial, StepFactors};
 use crate::mesh::MidsideTie;
 
+/// Hexahedra per side-by-side material call (see [`crate::material::ogden_batch`]).
+const HEX_LANES: usize = 2;
+
+/// The results of one hexahedron: (stored hourglass energy, J, forces finite, Cauchy stress,
+/// bulk-viscous dissipation).
+type HexResult = (f64, f64, bool, Sym6, f64);
+
+/// The kinematics of one tetrahedron, between [`Model`]'s kinematic and force phases.
+struct TetKinematics {
+    /// Current volume derivatives ∂V/∂x_I (m²).
+    d: [[f64; 3]; 4],
+    /// Current volume (m³).
+    vol: f64,
+    /// J = V/V0.
+    j: f64,
+    /// Deformation gradient (F-bar scaled with the averaged J̄).
+    f: Matrix3<f64>,
+    /// Velocity gradient (1/s); zeros unless the material reads it.
+    l: Matrix3<f64>,
+    /// tr L (1/s).
+    rate: f64,
+    /// Material index.
+    material: usize,
+}
+
+/// The kinematics of one hexahedron, between [`Model`]'s kinematic and force phases.
+struct HexKinematics {
+    /// Displacement modes ŝu (m).
+    su: hex_modal::Modes,
+    /// Mean displacement gradient G.
+    g: [[f64; 3]; 3],
+    /// Deformation gradient F = I + G.
+    f: Matrix3<f64>,
+    /// Current volume gradients E_k (m²).
+    em: hex_modal::ModeVecs6,
+    /// Current volume (m³).
+    vol: f64,
+    /// J = min(V/V0, det F).
+    j: f64,
+    /// Velocity gradient (1/s); zeros unless the material reads it.
+    l: Matrix3<f64>,
+    /// tr L (1/s).
+    rate: f64,
+    /// Material index.
+    material: usize,
+}
+
 /// Elements per parallel work item.
 const CHUNK: usize = 256;
 /// Nodes per parallel work item.
@@ -622,14 +669,14 @@ pub struct Model {
     bound_moduli: Vec<(f64, f64)>,
 }
 
-#[inline]
+#[inline(always)]
 fn gather<const N: usize>(conn: &[u32; N], a: &[[f64; 3]]) -> [[f64; 3]; N] {
     std::array::from_fn(|i| a[conn[i] as usize])
 }
 
 /// Current nodal coordinates x = X + u of an element: reference `nodes` plus the element's
 /// gathered displacements `ue`.
-#[inline]
+#[inline(always)]
 fn current<const N: usize>(
     conn: &[u32; N],
     nodes: &[[f64; 3]],
@@ -1630,6 +1677,20 @@ impl Model {
         point: &mut PointState,
         out: &mut [[f64; 3]],
     ) -> (f64, f64, bool, Sym6, f64) {
+        let k = self.hex_kinematics(e, u, v);
+        if !is_positive(k.j) {
+            out.fill([0.0; 3]);
+            return (0.0, k.j, true, [0.0; 6], 0.0);
+        }
+        let m = k.material;
+        let sig6 = self.materials[m].cauchy_stress_sym6(&k.f, &k.l, &self.step_factors[m], point);
+        self.hex_finish(e, &k, sig6, out)
+    }
+
+    /// The kinematics of hexahedron `e` ([`Self::hex_element`] before the material): modes,
+    /// F, volume gradients, J (possibly ≤ 0: the caller checks) and L or its trace.
+    #[inline(always)]
+    fn hex_kinematics(&self, e: usize, u: &[[f64; 3]], v: &[[f64; 3]]) -> HexKinematics {
         let conn = &self.mesh.hex[e];
         let r = &self.hex_ref[e];
         let su = hex_modal::gather_modes(conn, u);
@@ -1650,24 +1711,81 @@ impl Model {
         let (em, w) = hex_modal::volume_modes(&r.current_modes(&su));
         let vol = w * (1.0 / 192.0);
         let j = (vol / self.hex_v0[e]).min(f.determinant());
-        if !is_positive(j) {
-            out.fill([0.0; 3]);
-            return (0.0, j, true, [0.0; 6], 0.0);
+        // L = (1/V) Σ_I v_I ⊗ ∂V/∂x_I = (1/W) Σ_k ŝv_k ⊗ E_k; only its trace (the same
+        // sums) unless the material reads L.
+        let material = self.mesh.hex_material[e] as usize;
+        let (l, rate) = if self.materials[material].reads_velocity_gradient() {
+            let lv = hex_modal::mode_outer_sum(&sv, &em);
+            let l = kernel::velocity_gradient(&lv, 1.0 / w);
+            (l, l.trace())
+        } else {
+            let d = hex_modal::mode_outer_diagonal(&sv, &em);
+            (Matrix3::zeros(), kernel::rate_of_volume(&d, 1.0 / w))
+        };
+        HexKinematics {
+            su,
+            g,
+            f,
+            em,
+            vol,
+            j,
+            l,
+            rate,
+            material,
         }
-        // L = (1/V) Σ_I v_I ⊗ ∂V/∂x_I = (1/W) Σ_k ŝv_k ⊗ E_k.
-        let lv = hex_modal::mode_outer_sum(&sv, &em);
-        let l = kernel::velocity_gradient(&lv, 1.0 / w);
-        let m = self.mesh.hex_material[e] as usize;
-        let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
-        let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[e], vol);
+    }
+
+    /// The rest of [`Self::hex_element`] after the material returned the Cauchy stress
+    /// `sig6`: bulk viscosity, nodal forces into `out`, and the element's results.
+    #[inline(always)]
+    fn hex_finish(
+        &self,
+        e: usize,
+        k: &HexKinematics,
+        sig6: Sym6,
+        out: &mut [[f64; 3]],
+    ) -> (f64, f64, bool, Sym6, f64) {
+        let (q, bulk) = self.bulk_pressure_rate(k.rate, k.material, self.elem_len0[e], k.vol);
         let s = from_sym6(&sig6) - Matrix3::identity() * q;
         let kq = if self.config.hourglass > 0.0 {
             self.hex_k0[e] * (1.0 / 64.0)
         } else {
             0.0
         };
-        let (ehg, finite) = hex_modal::nodal_forces(r, &su, &g, &em, &s, kq, out);
-        (ehg, j, finite, sig6, bulk)
+        let (ehg, finite) =
+            hex_modal::nodal_forces(&self.hex_ref[e], &k.su, &k.g, &k.em, &s, kq, out);
+        (ehg, k.j, finite, sig6, bulk)
+    }
+
+    /// [`Self::hex_element`] of the `HEX_LANES` elements from `e0` (their point states
+    /// `points`, forces `out`, 8 blocks each), with one side-by-side material call when they
+    /// share the material and none is inverted; `None` (nothing written) otherwise. The
+    /// results are bit-identical to one element at a time.
+    #[inline]
+    fn hex_lanes(
+        &self,
+        e0: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        points: &mut [PointState; HEX_LANES],
+        out: &mut [[f64; 3]],
+    ) -> Option<[HexResult; HEX_LANES]> {
+        // Written out for two lanes: arrays of the large kinematics built by closures cost
+        // copies.
+        let k0 = self.hex_kinematics(e0, u, v);
+        let k1 = self.hex_kinematics(e0 + 1, u, v);
+        let m = k0.material;
+        if !(k1.material == m && is_positive(k0.j) && is_positive(k1.j)) {
+            return None;
+        }
+        let f = [k0.f, k1.f];
+        let l = [k0.l, k1.l];
+        let sig = self.materials[m].cauchy_stress_sym6_lanes(&f, &l, &self.step_factors[m], points);
+        let (o0, o1) = out.split_at_mut(8);
+        Some([
+            self.hex_finish(e0, &k0, sig[0], o0),
+            self.hex_finish(e0 + 1, &k1, sig[1], o1),
+        ])
     }
 
     /// Bulk-viscous pressure q (Pa) and the step's dissipation Δt q (−V̇) (J) of an element
@@ -1675,25 +1793,25 @@ impl Model {
     /// gradient `l` (see [`BulkViscosity`]); (0, 0) in expansion or when off.
     #[inline]
     fn bulk_pressure(&self, l: &Matrix3<f64>, m: usize, len: f64, vol: f64) -> (f64, f64) {
+        self.bulk_pressure_rate(l.trace(), m, len, vol)
+    }
+
+    /// [`Self::bulk_pressure`] from the volumetric strain rate `rate` = tr L (1/s).
+    #[inline]
+    fn bulk_pressure_rate(&self, rate: f64, m: usize, len: f64, vol: f64) -> (f64, f64) {
         match self.config.bulk_viscosity {
-            Some(bv) => {
-                let rate = l.trace();
-                if rate < 0.0 {
-                    let q = self.density[m]
-                        * len
-                        * (bv.quadratic * len * rate * rate
-                            - bv.linear * self.wave_speed[m] * rate);
-                    (q, -self.dt * q * rate * vol)
-                } else {
-                    (0.0, 0.0)
-                }
+            Some(bv) if rate < 0.0 => {
+                let q = self.density[m]
+                    * len
+                    * (bv.quadratic * len * rate * rate - bv.linear * self.wave_speed[m] * rate);
+                (q, -self.dt * q * rate * vol)
             }
-            None => (0.0, 0.0),
+            _ => (0.0, 0.0),
         }
     }
 
     /// Current coordinates, displacements and velocities of tetrahedron `e`.
-    #[inline]
+    #[inline(always)]
     fn tet_fields(&self, e: usize, u: &[[f64; 3]], v: &[[f64; 3]]) -> [[[f64; 3]; 4]; 3] {
         let conn = &self.mesh.tet[e];
         let ue = gather(conn, u);
@@ -1713,13 +1831,36 @@ impl Model {
         point: &mut PointState,
         out: &mut [[f64; 3]],
     ) -> (f64, bool, Sym6, f64) {
+        match self.tet_kinematics(e, u, v, jbar) {
+            Err(j) => {
+                out.fill([0.0; 3]);
+                (j, true, [0.0; 6], 0.0)
+            }
+            Ok(k) => {
+                let m = k.material;
+                let sig6 =
+                    self.materials[m].cauchy_stress_sym6(&k.f, &k.l, &self.step_factors[m], point);
+                self.tet_finish(e, &k, sig6, out)
+            }
+        }
+    }
+
+    /// The kinematics of tetrahedron `e` ([`Self::tet_element`] before the material), or
+    /// `Err(min(J, J̄))` for an inverted element (J or J̄ ≤ 0).
+    #[inline(always)]
+    fn tet_kinematics(
+        &self,
+        e: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        jbar: Option<f64>,
+    ) -> Result<TetKinematics, f64> {
         let [x, ue, ve] = self.tet_fields(e, u, v);
         let (d, vol) = tet4::volume_derivatives(&x);
         let j = vol / self.tet_v0[e];
         let jb = jbar.unwrap_or(j);
         if !is_positive(j) || !is_positive(jb) {
-            out.fill([0.0; 3]);
-            return (j.min(jb), true, [0.0; 6], 0.0);
+            return Err(j.min(jb));
         }
         let g = kernel::outer_sum_nodes(&ue, &self.tet_b0[e]);
         let mut f = Matrix3::new(
@@ -1736,21 +1877,77 @@ impl Model {
         if jbar.is_some() {
             f *= kernel::cbrt(jb / j);
         }
-        // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I.
+        // L = Σ_I v_I ⊗ b_I with b_I = (1/V) ∂V/∂x_I; only its trace (the same sums) unless
+        // the material reads L.
         let inv_vol = 1.0 / vol;
-        let lv = kernel::outer_sum_nodes(&ve, &d);
-        let l = kernel::velocity_gradient(&lv, inv_vol);
-        let m = self.mesh.tet_material[e] as usize;
-        let sig6 = self.materials[m].cauchy_stress_sym6(&f, &l, &self.step_factors[m], point);
+        let material = self.mesh.tet_material[e] as usize;
+        let (l, rate) = if self.materials[material].reads_velocity_gradient() {
+            let lv = kernel::outer_sum_nodes(&ve, &d);
+            let l = kernel::velocity_gradient(&lv, inv_vol);
+            (l, l.trace())
+        } else {
+            let dg = kernel::outer_diagonal_nodes(&ve, &d);
+            (Matrix3::zeros(), kernel::rate_of_volume(&dg, inv_vol))
+        };
+        Ok(TetKinematics {
+            d,
+            vol,
+            j,
+            f,
+            l,
+            rate,
+            material,
+        })
+    }
+
+    /// The rest of [`Self::tet_element`] after the material returned `sig6`.
+    #[inline(always)]
+    fn tet_finish(
+        &self,
+        e: usize,
+        k: &TetKinematics,
+        sig6: Sym6,
+        out: &mut [[f64; 3]],
+    ) -> (f64, bool, Sym6, f64) {
         let sigma = from_sym6(&sig6);
         let nh = self.mesh.hex.len();
-        let (q, bulk) = self.bulk_pressure(&l, m, self.elem_len0[nh + e], vol);
+        let (q, bulk) = self.bulk_pressure_rate(k.rate, k.material, self.elem_len0[nh + e], k.vol);
         if q != 0.0 {
-            stress_forces(&(sigma - Matrix3::identity() * q), &d, out);
+            stress_forces(&(sigma - Matrix3::identity() * q), &k.d, out);
         } else {
-            stress_forces(&sigma, &d, out);
+            stress_forces(&sigma, &k.d, out);
         }
-        (j, finite_block(out), sig6, bulk)
+        (k.j, finite_block(out), sig6, bulk)
+    }
+
+    /// [`Self::tet_element`] of the two tetrahedra `e0`, `e0 + 1` (averaged volume ratios
+    /// `jbar`, states `points`, forces `out`, 4 blocks each) with one side-by-side material
+    /// call when they share the material and neither is inverted; `None` (nothing written)
+    /// otherwise. Bit-identical to one element at a time.
+    #[inline]
+    fn tet_lanes(
+        &self,
+        e0: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        jbar: [Option<f64>; 2],
+        points: &mut [PointState; 2],
+        out: &mut [[f64; 3]],
+    ) -> Option<[(f64, bool, Sym6, f64); 2]> {
+        let k0 = self.tet_kinematics(e0, u, v, jbar[0]).ok()?;
+        let k1 = self.tet_kinematics(e0 + 1, u, v, jbar[1]).ok()?;
+        let m = k0.material;
+        if k1.material != m {
+            return None;
+        }
+        let f = [k0.f, k1.f];
+        let l = [k0.l, k1.l];
+        let sig = self.materials[m].cauchy_stress_sym6_lanes(&f, &l, &self.step_factors[m], points);
+        let (o0, o1) = out.split_at_mut(4);
+        Some([
+            self.tet_finish(e0, &k0, sig[0], o0),
+            self.tet_finish(e0 + 1, &k1, sig[1], o1),
+        ])
     }
 
     /// Quadratic tetrahedron kernel ([`tet10::element_forces`]) of element `e`.
@@ -1868,12 +2065,30 @@ impl Model {
             .zip(hex_fail.par_chunks_mut(CHUNK))
             .enumerate()
             .for_each(|(c, (((fc, pc), hc), flc))| {
-                for (k, p) in pc.iter_mut().enumerate() {
+                // Groups of HEX_LANES elements share one side-by-side material call where
+                // they can (same results), else one element at a time.
+                let mut k = 0;
+                while k < pc.len() {
+                    if k + HEX_LANES <= pc.len() {
+                        let pts: &mut [PointState; HEX_LANES] = (&mut pc[k..k + HEX_LANES])
+                            .try_into()
+                            .expect("HEX_LANES states");
+                        let block = &mut fc[8 * k..8 * (k + HEX_LANES)];
+                        if let Some(res) = self.hex_lanes(c * CHUNK + k, u, v, pts, block) {
+                            for (i, (ehg, j, finite, st, bulk)) in res.into_iter().enumerate() {
+                                hc[k + i] = ehg;
+                                mark(&mut flc[k + i], j, finite, st, bulk);
+                            }
+                            k += HEX_LANES;
+                            continue;
+                        }
+                    }
                     let e = c * CHUNK + k;
                     let (ehg, j, finite, st, bulk) =
-                        self.hex_element(e, u, v, p, &mut fc[8 * k..8 * k + 8]);
+                        self.hex_element(e, u, v, &mut pc[k], &mut fc[8 * k..8 * k + 8]);
                     hc[k] = ehg;
                     mark(&mut flc[k], j, finite, st, bulk);
+                    k += 1;
                 }
             });
         match self.config.tet {
@@ -1927,18 +2142,43 @@ impl Model {
                     .zip(tet_fail.par_chunks_mut(CHUNK))
                     .enumerate()
                     .for_each(|(c, ((fc, pc), flc))| {
-                        for (k, p) in pc.iter_mut().enumerate() {
-                            let e = c * CHUNK + k;
+                        let jbar = |e: usize| {
                             let s = &self.tet_slot[e];
                             let javg = 0.25
                                 * (sj[s[0] as usize]
                                     + sj[s[1] as usize]
                                     + sj[s[2] as usize]
                                     + sj[s[3] as usize]);
-                            let jb = (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e];
-                            let (j, finite, st, bulk) =
-                                self.tet_element(e, u, v, Some(jb), p, &mut fc[4 * k..4 * k + 4]);
+                            (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e]
+                        };
+                        // Pairs share one side-by-side material call where they can (same
+                        // results), else one element at a time.
+                        let mut k = 0;
+                        while k < pc.len() {
+                            let e = c * CHUNK + k;
+                            if k + 2 <= pc.len() {
+                                let pts: &mut [PointState; 2] =
+                                    (&mut pc[k..k + 2]).try_into().expect("two states");
+                                let jb = [Some(jbar(e)), Some(jbar(e + 1))];
+                                let block = &mut fc[4 * k..4 * k + 8];
+                                if let Some(res) = self.tet_lanes(e, u, v, jb, pts, block) {
+                                    for (i, (j, finite, st, bulk)) in res.into_iter().enumerate() {
+                                        mark(&mut flc[k + i], j, finite, st, bulk);
+                                    }
+                                    k += 2;
+                                    continue;
+                                }
+                            }
+                            let (j, finite, st, bulk) = self.tet_element(
+                                e,
+                                u,
+                                v,
+                                Some(jbar(e)),
+                                &mut pc[k],
+                                &mut fc[4 * k..4 * k + 4],
+                            );
                             mark(&mut flc[k], j, finite, st, bulk);
+                            k += 1;
                         }
                     });
             }
@@ -2266,5 +2506,116 @@ impl Model {
             self.step(state, scratch)?;
         }
         self.check(state, scratch)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::material::{Material, MaterialLibrary};
+    use crate::solver::block;
+
+    fn brain() -> Solid {
+        match MaterialLibrary::default().get("brain_white").unwrap() {
+            Material::Solid(s) => s.clone(),
+            Material::Membrane(_) => unreachable!("brain_white is a solid"),
+        }
+    }
+
+    /// A smooth shear and volume change with a rough part (m, m/s), so that neighbouring
+    /// elements see distinct stretches and both compress and expand.
+    fn motion(x: &[[f64; 3]]) -> (Vec<[f64; 3]>, Vec<[f64; 3]>) {
+        let rough = |i: usize, k: f64| ((i as f64 + 1.0) * k).sin();
+        let u = x
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                [
+                    0.05 * p[1] + 2e-4 * rough(i, 0.37),
+                    -0.03 * p[2] + 2e-4 * rough(i, 1.3),
+                    0.02 * p[0] + 2e-4 * rough(i, 2.1),
+                ]
+            })
+            .collect();
+        let v = x
+            .iter()
+            .enumerate()
+            .map(|(i, p)| [3.0 * p[2] + rough(i, 0.7), -2.0 * p[0], 0.5 * rough(i, 1.9)])
+            .collect();
+        (u, v)
+    }
+
+    #[test]
+    fn element_pairs_match_single_elements() {
+        let n = [5, 3, 3];
+        let hex = block::hexahedra(n);
+        let nh = hex.len();
+        let mesh = Mesh {
+            nodes: block::nodes(n, [0.05, 0.03, 0.03]),
+            hex_material: vec![0; nh],
+            hex,
+            ..Mesh::default()
+        };
+        let model = Model::new(mesh, vec![brain()], SolverConfig::default()).unwrap();
+        let (u, v) = motion(&model.mesh().nodes);
+        let mut points = model.initial_state().hex_points;
+        let mut pairs = 0;
+        // Twice, so that the second pass starts from a Prony history.
+        for _ in 0..2 {
+            for e in (0..nh - 1).step_by(2) {
+                let mut p1 = [points[e], points[e + 1]];
+                let mut p2 = p1;
+                let (mut o1, mut o2) = ([[0.0; 3]; 16], [[0.0; 3]; 16]);
+                let got = model
+                    .hex_lanes(e, &u, &v, &mut p1, &mut o1)
+                    .expect("a pair");
+                let (a, b) = o2.split_at_mut(8);
+                let want = [
+                    model.hex_element(e, &u, &v, &mut p2[0], a),
+                    model.hex_element(e + 1, &u, &v, &mut p2[1], b),
+                ];
+                assert_eq!(got, want, "hexahedra {e}, {}", e + 1);
+                assert_eq!(o1, o2);
+                assert_eq!(p1, p2);
+                assert_ne!(p1[0].s0_prev, [0.0; 6]);
+                points[e] = p1[0];
+                points[e + 1] = p1[1];
+                pairs += 1;
+            }
+        }
+        assert!(pairs > 10);
+
+        let tet = block::tetrahedra([3, 3, 2]);
+        let nt = tet.len();
+        let mesh = Mesh {
+            nodes: block::nodes([3, 3, 2], [0.03, 0.03, 0.02]),
+            tet_material: vec![0; nt],
+            tet,
+            ..Mesh::default()
+        };
+        let model = Model::new(mesh, vec![brain()], SolverConfig::default()).unwrap();
+        let (u, v) = motion(&model.mesh().nodes);
+        let mut points = model.initial_state().tet_points;
+        for pass in 0..2 {
+            for e in (0..nt - 1).step_by(2) {
+                let jb = [Some(1.0 + 1e-3 * pass as f64), Some(0.999)];
+                let mut p1 = [points[e], points[e + 1]];
+                let mut p2 = p1;
+                let (mut o1, mut o2) = ([[0.0; 3]; 8], [[0.0; 3]; 8]);
+                let got = model
+                    .tet_lanes(e, &u, &v, jb, &mut p1, &mut o1)
+                    .expect("a pair");
+                let (a, b) = o2.split_at_mut(4);
+                let want = [
+                    model.tet_element(e, &u, &v, jb[0], &mut p2[0], a),
+                    model.tet_element(e + 1, &u, &v, jb[1], &mut p2[1], b),
+                ];
+                assert_eq!(got, want, "tetrahedra {e}, {}", e + 1);
+                assert_eq!(o1, o2);
+                assert_eq!(p1, p2);
+                points[e] = p1[0];
+                points[e + 1] = p1[1];
+            }
+        }
     }
 }
