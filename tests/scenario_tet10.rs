@@ -430,3 +430,42 @@ fn a_failed_quadratic_run_names_the_structure() {
         .unwrap();
     assert_eq!(case.mesh.structure[e], soft, "element {k}");
 }
+
+/// A gas-filled layer (the frontal sinus's air) stays linear under `mesh.quadratic` =
+/// "all" (a quadratic gas region is a mechanism), with a note in the mesh report; every
+/// other structure is quadratic.
+#[test]
+fn gas_structures_stay_linear_under_all() {
+    let dir = tempfile::tempdir().unwrap();
+    let labels = layered_ball(
+        dir.path(),
+        &[
+            (11.0, "cerebrum_grey_matter"),
+            (13.0, "frontal_sinus"),
+            (16.5, "skull_table"),
+            (20.0, "soft_tissue"),
+        ],
+    );
+    let c = config(&labels, &["all"], vec![push(50.0, 0.2e-3)], 0.01e-3);
+    let case = Case::prepare(&c).unwrap();
+    assert!(
+        case.mesh_report
+            .iter()
+            .any(|l| l.contains("kept linear") && l.contains("frontal_sinus")),
+        "{:?}",
+        case.mesh_report
+    );
+    let t = StructureTable::default_table();
+    let sinus = t.id("frontal_sinus").unwrap();
+    let Solids::Tet10(mixed) = &case.mesh.solids else {
+        panic!("not a mixed mesh")
+    };
+    let (mut gas, mut other_linear) = (0, 0);
+    for (e, m) in mixed.midside.iter().enumerate() {
+        let is_sinus = case.mesh.structure[e] == sinus;
+        gas += usize::from(is_sinus);
+        assert_eq!(m.is_some(), !is_sinus, "element {e}");
+        other_linear += usize::from(!is_sinus && m.is_none());
+    }
+    assert!(gas > 0 && other_linear == 0, "{gas} gas elements");
+}

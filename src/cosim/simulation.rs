@@ -442,17 +442,8 @@ pub fn mesh_order(order: i32, method: i32) -> Result<bool, CosimError> {
 /// frontal sinus inverts at 1.8 ms), whereas linear tetrahedra with nodal pressure have
 /// more volume constraints than freedoms there and stay stable.
 pub fn quadratic_structures(library: &MaterialLibrary) -> Vec<String> {
-    crate::mesh::PAPER_QUADRATIC_STRUCTURES
-        .iter()
-        .filter(|k| {
-            matches!(
-                library.material_for_structure(k),
-                Ok((_, crate::material::Material::Solid(s)))
-                    if !matches!(s, crate::material::Solid::IdealGas(_))
-            )
-        })
-        .map(|k| k.to_string())
-        .collect()
+    let table = StructureTable::default_table();
+    crate::solver::gas_free_quadratic(&[crate::mesh::QUADRATIC_PAPER.into()], &table, library).0
 }
 
 fn read_resource_labels(path: &Path) -> Result<LabelVolume, CosimError> {
@@ -661,7 +652,12 @@ impl HeadSimulation {
         let mut options = MeshOptions::with_element_size(p.element_size);
         options.method = mesh_method(p.mesh_method)?;
         if mesh_order(p.mesh_order, p.mesh_method)? {
-            options.quadratic = quadratic_structures(&library);
+            options.quadratic = crate::solver::gas_free_quadratic(
+                &[crate::mesh::QUADRATIC_PAPER.into()],
+                &table,
+                &library,
+            )
+            .0;
         }
         if p.merge_brain {
             options.merges = vec![

@@ -46,7 +46,9 @@ use crate::solver::contact::{impact_site, Impactor, ImpactorFace, PadLaw};
 use crate::solver::loads::{
     facet_midsides, ForceHistory, ForcePatch, IncidentWave, PressureHistory,
 };
-use crate::solver::{from_mesh, solver_structure, MassScaling, Model, SolverConfig, SolverState};
+use crate::solver::{
+    from_mesh, gas_free_quadratic, solver_structure, MassScaling, Model, SolverConfig, SolverState,
+};
 
 /// How to run: where to write, and whether to show progress.
 #[derive(Clone, Debug)]
@@ -167,7 +169,21 @@ impl Case {
         }
         let mut recorded = recorded.into_iter();
         let (labels, compartments) = load_head(&config.head)?;
-        let (mesh, report) = build_mesh(&labels, compartments.as_ref(), &table, &config.mesh)?;
+        // Quadratic requests keep gas-filled structures linear (a mechanism otherwise,
+        // `solver::gas_free_quadratic`); explicit keys are meshed as asked.
+        let mut mesh_options = config.mesh.clone();
+        let mut gas_note = None;
+        if !mesh_options.quadratic.is_empty() {
+            let (q, gas) = gas_free_quadratic(&mesh_options.quadratic, &table, &library);
+            mesh_options.quadratic = q;
+            if !gas.is_empty() {
+                gas_note = Some(format!(
+                    "kept linear in mesh.quadratic (a gas: no shear stiffness, quadratic elements would be a mechanism): {}",
+                    gas.join(", ")
+                ));
+            }
+        }
+        let (mesh, report) = build_mesh(&labels, compartments.as_ref(), &table, &mesh_options)?;
         let input = from_mesh(&mesh, &library, &table)?;
         let kind = match &mesh.solids {
             Solids::Tet10(mixed) => {
@@ -190,6 +206,7 @@ impl Case {
             input.summary.skipped_shell_count()
         )];
         mesh_report.extend(report.warnings.iter().map(|w| format!("mesh warning: {w}")));
+        mesh_report.extend(gas_note);
         mesh_report.extend(
             input
                 .summary

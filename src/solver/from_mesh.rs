@@ -502,6 +502,55 @@ pub fn mixed_element_index(mesh: &mesh::Mesh) -> Vec<(ElementKind, u32)> {
         .collect()
 }
 
+/// The quadratic-structure request `requested` (entries of
+/// [`mesh::MeshOptions::quadratic`]: `"all"`, `"paper"` or structure keys) with the
+/// structures whose material in `library` is a gas kept linear: `"all"` and `"paper"` are
+/// expanded to the volume structures of `table` (all of them, or those of
+/// [`mesh::PAPER_QUADRATIC_STRUCTURES`]) less the gas ones; an explicit key is kept as
+/// asked. Returns the request to mesh with and the keys kept linear for being a gas. Why:
+/// a gas has no shear stiffness, and a quadratic tetrahedron with one volume constraint
+/// (P2/P0, [`super::tet10`]) has 29 zero-energy modes of its 30 freedoms without it, so a
+/// gas-filled region of them is a mechanism (the default head's frontal sinus inverts
+/// under the Nahum impactor), whereas linear tetrahedra with nodal pressure stay stable.
+pub fn gas_free_quadratic(
+    requested: &[String],
+    table: &StructureTable,
+    library: &MaterialLibrary,
+) -> (Vec<String>, Vec<String>) {
+    let is_gas = |key: &str| {
+        matches!(
+            library.material_for_structure(key),
+            Ok((_, Material::Solid(Solid::IdealGas(_))))
+        )
+    };
+    let (mut out, mut linear) = (Vec::new(), Vec::new());
+    let mut push = |key: &str, out: &mut Vec<String>| {
+        if is_gas(key) {
+            if !linear.iter().any(|k: &String| k == key) {
+                linear.push(key.to_string());
+            }
+        } else if !out.iter().any(|k: &String| k == key) {
+            out.push(key.to_string());
+        }
+    };
+    for r in requested {
+        if r == mesh::QUADRATIC_ALL {
+            for s in table.structures().iter().filter(|s| !s.is_membrane()) {
+                push(&s.key, &mut out);
+            }
+        } else if r == mesh::QUADRATIC_PAPER {
+            for k in mesh::PAPER_QUADRATIC_STRUCTURES {
+                if table.by_key(k).is_some_and(|s| !s.is_membrane()) {
+                    push(k, &mut out);
+                }
+            }
+        } else if !out.contains(r) {
+            out.push(r.clone());
+        }
+    }
+    (out, linear)
+}
+
 /// The global solver index (hexahedra, tetrahedra, then quadratic tetrahedra, as
 /// [`solver_structure`]) of every mesher element of `mesh`, in mesher order: the identity
 /// for hex8 and tet4 meshes; for a mixed-order mesh, linear element k of the solver's `tet`
@@ -669,6 +718,17 @@ mod tests {
             mixed_element_index(&fe),
             vec![(ElementKind::Tet10, 0), (ElementKind::Tet4, 0)]
         );
+        // The default library's air sinuses are a gas: kept linear in "paper" and "all",
+        // kept as asked by key.
+        let (paper, gas) = gas_free_quadratic(&["paper".into()], &table, &lib);
+        assert_eq!(gas, vec!["frontal_sinus", "maxillary_sinus"]);
+        assert_eq!(paper.len(), mesh::PAPER_QUADRATIC_STRUCTURES.len() - 2);
+        let (all, gas_all) = gas_free_quadratic(&["all".into(), "csf".into()], &table, &lib);
+        assert_eq!(gas_all, gas);
+        assert!(all.contains(&"skin".to_string()) && !all.contains(&"frontal_sinus".into()));
+        assert_eq!(all.iter().filter(|k| *k == "csf").count(), 1);
+        let (keyed, none) = gas_free_quadratic(&["frontal_sinus".into()], &table, &lib);
+        assert_eq!((keyed, none.len()), (vec!["frontal_sinus".to_string()], 0));
         // Mesher element 0 (quadratic) is solver element 1, after the one linear element;
         // the corners of each solver element are those of its mesher element.
         assert_eq!(solver_element_index(&fe), vec![1, 0]);

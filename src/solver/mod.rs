@@ -60,8 +60,9 @@ pub use explicit::{
     SolverState, TetFormulation, VelocityConstraint,
 };
 pub use from_mesh::{
-    added_mass_per_structure, from_mesh, from_mesh_with, hourglass_per_structure,
-    solver_element_index, solver_structure, ConversionOptions, ConversionSummary, SolverInput,
+    added_mass_per_structure, from_mesh, from_mesh_with, gas_free_quadratic,
+    hourglass_per_structure, solver_element_index, solver_structure, ConversionOptions,
+    ConversionSummary, SolverInput,
 };
 pub use loads::{
     facet_midsides, ForceHistory, ForcePatch, IncidentWave, LoadError, PressureHistory,
