@@ -458,7 +458,8 @@ fn quadratic_mesh_steps_equal_the_library_loop() {
     let mut options = MeshOptions::with_element_size(H);
     options.method = MeshMethod::Tet;
     let library = headmodel::material::MaterialLibrary::default();
-    options.quadratic = headmodel::cosim::quadratic_structures(&library);
+    options.quadratic =
+        headmodel::solver::gas_free_quadratic(&["paper".into()], &table, &library).0;
     // The paper's set less the air sinuses (a gas).
     assert_eq!(
         options.quadratic.len(),

@@ -37,8 +37,7 @@ pub mod variables;
 
 pub use fsm::{allowed, FmiFunction, FmiState, Status};
 pub use simulation::{
-    mesh_method, mesh_order, quadratic_structures, HeadSimulation, LogRecord, Parameters, Snapshot,
-    COMM_TOLERANCE_STEPS,
+    mesh_method, mesh_order, HeadSimulation, LogRecord, Parameters, Snapshot, COMM_TOLERANCE_STEPS,
 };
 pub use variables::{instantiation_token, vr, VarType, Variable, VARIABLES};
 

@@ -8,7 +8,7 @@
 //! whose pressure is the solver's average nodal pressure) and the element order of
 //! `mesh.order` ([`mesh_order`]: 1 linear, 2 the paper's hybrid with quadratic tetrahedra
 //! in the brain, CSF, ventricles, veins and eyes, tied to the linear rest; the air sinuses
-//! stay linear, [`quadratic_structures`]), converted with the material
+//! stay linear, [`crate::solver::gas_free_quadratic`]), converted with the material
 //! library, and the solver model is built with selective mass
 //! scaling to the target step (unless 0), in the instance's own rayon pool. Meshing at exit
 //! (not at enter) lets every parameter be set in initialisation mode too.
@@ -62,7 +62,6 @@ use serde::{Deserialize, Serialize};
 use super::fsm::{allowed, FmiFunction, FmiState, Status};
 use super::variables::{self, vr, Causality, Start, VarType, Variable};
 use super::CosimError;
-use crate::anatomy::inspect::BRAIN_KEYS;
 use crate::anatomy::{self, StructureTable};
 use crate::image::{read_labels, LabelVolume};
 use crate::injury::sensors::{Sensor, SensorSet};
@@ -70,8 +69,8 @@ use crate::injury::{self, InjuryState, InjuryTracker, Selection, Thresholds, Tra
 use crate::material::MaterialLibrary;
 use crate::mesh::{build_mesh, Merge, MeshMethod, MeshOptions, Solids};
 use crate::solver::{
-    facet_midsides, from_mesh, solver_element_index, solver_structure, IncidentWave, MassScaling,
-    Model, PressureHistory, Scratch, SolverConfig, SolverState,
+    facet_midsides, from_mesh, solver_structure, IncidentWave, MassScaling, Model, PressureHistory,
+    Scratch, SolverConfig, SolverState,
 };
 
 /// Tolerance, in solver steps, of communication points and of rounding a communication
@@ -95,7 +94,7 @@ pub struct Parameters {
     /// average nodal pressure), as [`MeshMethod::Hex`] and [`MeshMethod::Tet`].
     pub mesh_method: i32,
     /// Element order: 1 = linear (hex8 or tet4); 2 = the paper's hybrid, quadratic
-    /// tetrahedra (tet10) in [`quadratic_structures`] and linear ones elsewhere, joined by
+    /// tetrahedra (tet10) in [`crate::solver::gas_free_quadratic`] and linear ones elsewhere, joined by
     /// mid-side ties (needs `mesh_method` 2), as [`mesh_order`].
     pub mesh_order: i32,
     /// Merge grey into white matter.
@@ -409,7 +408,7 @@ pub fn mesh_method(code: i32) -> Result<MeshMethod, CosimError> {
 
 /// Whether the `mesh.order` parameter asks for quadratic tetrahedra, with `mesh.method` =
 /// `method`: 1 → linear elements (false); 2 → the paper's hybrid (true,
-/// [`quadratic_structures`]), which needs `mesh.method` = 2 (the voxel hexahedra have no
+/// [`crate::solver::gas_free_quadratic`]), which needs `mesh.method` = 2 (the voxel hexahedra have no
 /// quadratic form); anything else is an error naming the parameter.
 pub fn mesh_order(order: i32, method: i32) -> Result<bool, CosimError> {
     match (order, method) {
@@ -430,20 +429,6 @@ pub fn mesh_order(order: i32, method: i32) -> Result<bool, CosimError> {
                 .into(),
         }),
     }
-}
-
-/// The structures `mesh.order` = 2 meshes with quadratic tetrahedra: the paper's §2.2 set
-/// ([`crate::mesh::PAPER_QUADRATIC_STRUCTURES`]: brain, spinal cord, CSF, ventricles,
-/// veins, eyes and the air sinuses) less the structures whose material in `library` is a
-/// gas, and less keys the library does not map. Why not the air sinuses: a gas has no shear
-/// stiffness, and a quadratic tetrahedron with one volume constraint (P2/P0,
-/// [`crate::solver::tet10`]) then has 29 zero-energy modes of its 30 freedoms; a gas-filled
-/// region of them is a mechanism (on the default head at 8 mm under the Nahum impactor the
-/// frontal sinus inverts at 1.8 ms), whereas linear tetrahedra with nodal pressure have
-/// more volume constraints than freedoms there and stay stable.
-pub fn quadratic_structures(library: &MaterialLibrary) -> Vec<String> {
-    let table = StructureTable::default_table();
-    crate::solver::gas_free_quadratic(&[crate::mesh::QUADRATIC_PAPER.into()], &table, library).0
 }
 
 fn read_resource_labels(path: &Path) -> Result<LabelVolume, CosimError> {
@@ -718,21 +703,20 @@ impl HeadSimulation {
             skull_nodes = (0..mesh.nodes.len() as u32).collect();
         }
         let skull_mass: f64 = skull_nodes.iter().map(|&n| model.mass()[n as usize]).sum();
-        // The mesher's element sets in solver numbering (hexahedra, tet4, tet10).
-        let to_solver = solver_element_index(&mesh);
-        let mut brain_elements: Vec<u32> = mesh
-            .element_sets
-            .iter()
-            .filter(|s| BRAIN_KEYS.contains(&s.name.as_str()))
-            .flat_map(|s| s.ids.iter().map(|&e| to_solver[e as usize]))
-            .collect();
-        brain_elements.sort_unstable();
-        if brain_elements.is_empty() {
-            self.log.push(LogRecord {
-                status: Status::Warning,
-                message: "no brain elements in the mesh: brain pressures stay 0".into(),
-            });
-        }
+        // The brain's solver elements (hexahedra, tet4, tet10 order): the injury selection.
+        let selection = match Selection::brain(&solver_structure(&mesh), &table) {
+            Ok(s) => Some(s),
+            Err(e) => {
+                self.log.push(LogRecord {
+                    status: Status::Warning,
+                    message: format!("no brain elements in the mesh ({e}): brain pressures stay 0"),
+                });
+                None
+            }
+        };
+        let brain_elements: Vec<u32> = selection
+            .as_ref()
+            .map_or_else(Vec::new, |s| s.elements().to_vec());
         // Force patch around the exterior node nearest the site.
         let mut on_surface = vec![false; mesh.nodes.len()];
         for f in &mesh.exterior {
@@ -814,20 +798,18 @@ impl HeadSimulation {
             patch.nodes.len(),
             wave.loaded_facets()
         ));
-        let tracker = if brain_elements.is_empty() {
-            None
-        } else {
+        let tracker = if let Some(selection) = selection {
             let options = TrackerOptions {
                 thresholds: Thresholds::new(p.thresholds[0], p.thresholds[1], p.thresholds[2])
                     .map_err(|e| CosimError::Setup(format!("injury: {e}")))?,
                 ..TrackerOptions::default()
             };
-            let selection = Selection::brain(&solver_structure(&mesh), &table)
-                .map_err(|e| CosimError::Setup(format!("injury selection: {e}")))?;
             Some(
                 InjuryTracker::new(&model, selection, options)
                     .map_err(|e| CosimError::Setup(format!("injury tracker: {e}")))?,
             )
+        } else {
+            None
         };
         // Sensors: located in the brain; a point outside every brain element (a coarse mesh
         // or a user head) moves to the centre of the nearest brain element, with a warning.
