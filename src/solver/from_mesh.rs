@@ -460,19 +460,9 @@ pub fn hourglass_per_structure(
 /// and tet4 meshes; for a mixed-order mesh the linear elements, then the quadratic ones,
 /// each in mesher order ([`mixed_element_index`]).
 pub fn solver_structure(mesh: &mesh::Mesh) -> Vec<u8> {
-    let idx = mixed_element_index(mesh);
-    if idx.is_empty() {
-        return mesh.structure.clone();
-    }
-    let linear = idx.iter().filter(|(k, _)| *k == ElementKind::Tet4).count();
-    let mut out = vec![0u8; idx.len()];
-    for (e, (kind, i)) in idx.iter().enumerate() {
-        let g = if *kind == ElementKind::Tet4 {
-            *i as usize
-        } else {
-            linear + *i as usize
-        };
-        out[g] = mesh.structure[e];
+    let mut out = vec![0u8; mesh.structure.len()];
+    for (&g, &id) in solver_element_index(mesh).iter().zip(&mesh.structure) {
+        out[g as usize] = id;
     }
     out
 }
