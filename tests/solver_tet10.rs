@@ -8,12 +8,27 @@ mod solver_common;
 use headmodel::material::SolidMaterial;
 use headmodel::solver::block::{self, MixedBlock};
 use headmodel::solver::{
-    tet10, ForceHistory, MassScaling, Mesh, Model, SolverConfig, SolverState, VelocityConstraint,
+    tet10, ForceHistory, MassScaling, Mesh, Model, SolverConfig, SolverState, Tet10Formulation,
+    VelocityConstraint,
 };
 use nalgebra::{DMatrix, DVector};
 use solver_common::*;
 
 /// A mixed mesh of a perturbed block: Kuhn tetrahedra, element e quadratic where `q(e)`.
+/// Both volumetric formulations of the quadratic tetrahedron.
+const FORMULATIONS: [Tet10Formulation; 2] = [
+    Tet10Formulation::ElementPressure,
+    Tet10Formulation::NodalPressure,
+];
+
+/// The default configuration with quadratic formulation `f`.
+fn with(f: Tet10Formulation) -> SolverConfig {
+    SolverConfig {
+        tet10: f,
+        ..SolverConfig::default()
+    }
+}
+
 fn mixed(n: [usize; 3], size: [f64; 3], q: impl Fn(usize) -> bool) -> MixedBlock {
     let x = perturbed_block(n, size, 0.15, 7);
     block::tet4_to_mixed(&x, &block::tetrahedra(n), q)
@@ -39,13 +54,14 @@ fn on_boundary(p: [f64; 3], size: [f64; 3]) -> bool {
 /// zero acceleration (the assembled forces of a uniform stress vanish), slaves follow their
 /// ends, and every element has the same stress.
 fn patch(m: &MixedBlock, size: [f64; 3]) {
+    for f in FORMULATIONS {
+        patch_with(m, size, f);
+    }
+}
+
+fn patch_with(m: &MixedBlock, size: [f64; 3], f: Tet10Formulation) {
     let mesh = solver_mesh(m, 0);
-    let model = Model::new(
-        mesh,
-        vec![linear(2e5, 0.3, 1000.0)],
-        SolverConfig::default(),
-    )
-    .unwrap();
+    let model = Model::new(mesh, vec![linear(2e5, 0.3, 1000.0)], with(f)).unwrap();
     let a = [
         [1e-3, 2e-4, -3e-4],
         [-1e-4, 5e-4, 2e-4],
@@ -112,9 +128,20 @@ fn patch_test_tet10_alone_and_mixed_with_ties() {
 }
 
 /// A uniaxial-strain bar of tet10 (50 cells of 2 mm, lateral velocities fixed), the x = 0 end
-/// given a step velocity v0: the half-amplitude front reaches x = L/2 at t = L/(2c).
+/// given a step velocity v0: the half-amplitude front reaches x = L/2 at t = L/(2c) within
+/// 3 % with the element pressure; the nodal pressure's continuous J̄ smooths the front
+/// of this compressible material (ν = 0.3), which arrives within 5 %.
 #[test]
 fn wave_arrival_time_in_a_tet10_bar() {
+    for (f, tol) in [
+        (Tet10Formulation::ElementPressure, 0.03),
+        (Tet10Formulation::NodalPressure, 0.05),
+    ] {
+        wave_arrival(f, tol);
+    }
+}
+
+fn wave_arrival(f: Tet10Formulation, tol: f64) {
     let n = [50, 1, 1];
     let h = 2e-3;
     let x = block::nodes(n, [50.0 * h, h, h]);
@@ -142,7 +169,7 @@ fn wave_arrival_time_in_a_tet10_bar() {
                 velocity: [v0, 0.0, 0.0],
             },
         ],
-        ..SolverConfig::default()
+        ..with(f)
     };
     let mat = linear(1e6, 0.3, 1000.0);
     let c = mat.wave_speed();
@@ -164,13 +191,13 @@ fn wave_arrival_time_in_a_tet10_bar() {
     let want = 0.05 / c;
     let got = arrival.expect("front arrived");
     println!(
-        "tet10 bar: front at L/2 after {got:.4e} s, exact {want:.4e} s ({:+.2} %), Δt = {:.3e} s \
-         (h/c = {:.3e} s)",
+        "tet10 bar ({f:?}): front at L/2 after {got:.4e} s, exact {want:.4e} s ({:+.2} %), \
+         Δt = {:.3e} s (h/c = {:.3e} s)",
         100.0 * (got / want - 1.0),
         model.dt(),
         h / c
     );
-    assert!((got / want - 1.0).abs() < 0.03, "{got} vs {want}");
+    assert!((got / want - 1.0).abs() < tol, "{f:?}: {got} vs {want}");
 }
 
 // ---- Near-incompressible Lamé cylinder (see tests/solver_locking.rs).
@@ -208,15 +235,10 @@ fn radius(p: [f64; 3]) -> f64 {
 /// returns the mean inner-wall radial displacement and, from the elements' mean stress, its
 /// mean and RMS deviation relative to the exact uniform value, and the RMS deviation of the
 /// block-cell averages (6 tetrahedra; NaN for hexahedra).
-fn lame_solve(mesh: Mesh, forces: Vec<f64>) -> (f64, f64, f64, f64) {
+fn lame_solve(mesh: Mesh, forces: Vec<f64>, f: Tet10Formulation) -> (f64, f64, f64, f64) {
     let nodes = mesh.nodes.clone();
     let nn = nodes.len();
-    let model = Model::new(
-        mesh,
-        vec![linear_kg(RATIO * G, G, 1000.0)],
-        SolverConfig::default(),
-    )
-    .unwrap();
+    let model = Model::new(mesh, vec![linear_kg(RATIO * G, G, 1000.0)], with(f)).unwrap();
     let mut free = Vec::new();
     for (i, p) in nodes.iter().enumerate() {
         if p[0].abs() > 1e-12 {
@@ -339,7 +361,16 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
     // tet10 on 4 × 8 cells: the same node count as tet4 / hex8 on 8 × 16.
     let coarse = block::tet4_to_mixed(&annulus(4, 8), &block::tetrahedra([4, 8, 1]), |_| true);
     let f10 = tet_pressure(&coarse.nodes, &[], &coarse.tet10);
-    let (q, q_avg, q_rms, q_crms) = lame_solve(solver_mesh(&coarse, 0), f10);
+    let (q, q_avg, q_rms, q_crms) = lame_solve(
+        solver_mesh(&coarse, 0),
+        f10.clone(),
+        Tet10Formulation::ElementPressure,
+    );
+    let (n, n_avg, n_rms, n_crms) = lame_solve(
+        solver_mesh(&coarse, 0),
+        f10,
+        Tet10Formulation::NodalPressure,
+    );
     let fine_nodes = annulus(8, 16);
     let tets = block::tetrahedra([8, 16, 1]);
     let f4 = tet_pressure(&fine_nodes, &tets, &[]);
@@ -351,6 +382,7 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
             ..Mesh::default()
         },
         f4.clone(),
+        Tet10Formulation::default(),
     );
     let hexes = block::hexahedra([8, 16, 1]);
     let (hex, _, _, _) = lame_solve(
@@ -361,6 +393,23 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
             ..Mesh::default()
         },
         f4,
+        Tet10Formulation::default(),
+    );
+    println!(
+        "Lamé cylinder, tet10 nodal pressure (4×8): {n:.6e} ({:+.2} %), element mean stress / \
+         exact: mean {n_avg:.3} RMS dev {:.1} % (cell averages {:.1} %)",
+        100.0 * (n / ur - 1.0),
+        100.0 * n_rms,
+        100.0 * n_crms
+    );
+    assert!((n / ur - 1.0).abs() < 0.03, "tet10 P2/P1 {n} vs exact {ur}");
+    assert!((n_avg - 1.0).abs() < 0.05, "tet10 P2/P1 mean {n_avg}");
+    // The continuous (P1) pressure has no element-to-element oscillation: its scatter is
+    // that of the cell averages.
+    assert!(n_rms < 0.05, "tet10 P2/P1 pressure RMS deviation {n_rms}");
+    assert!(
+        n_rms < 0.2 * q_rms,
+        "P2/P1 scatter {n_rms} vs P2/P0 {q_rms}"
     );
     println!(
         "Lamé cylinder, K/G = {RATIO}: exact u_r(a) = {ur:.6e} m; tet10 (4×8) {q:.6e} ({:+.2} %), \
@@ -402,11 +451,17 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
 /// initial velocity: the energy balance closes and the energy does not drift.
 #[test]
 fn free_vibration_energy_is_conserved() {
+    for f in FORMULATIONS {
+        free_vibration(f);
+    }
+}
+
+fn free_vibration(f: Tet10Formulation) {
     let n = [3, 3, 3];
     let size = [0.03; 3];
     let m = mixed(n, size, |e| (e / 6) % 2 == 1);
     let (_, mat) = neo(500.0, 2.0 / 2e6, 1040.0);
-    let model = Model::new(solver_mesh(&m, 0), vec![mat], SolverConfig::default()).unwrap();
+    let model = Model::new(solver_mesh(&m, 0), vec![mat], with(f)).unwrap();
     let mut state = model.initial_state();
     for (v, x) in state.velocity.iter_mut().zip(&m.nodes) {
         // A bending-like field with zero mean.
@@ -428,7 +483,7 @@ fn free_vibration_energy_is_conserved() {
     }
     let e = state.energies;
     println!(
-        "free vibration ({} tet10, {} tet4, {} ties, {steps} steps): K0 = {:.4e} J, K = {:.4e} J, \
+        "free vibration ({f:?}, {} tet10, {} tet4, {} ties, {steps} steps): K0 = {:.4e} J, K = {:.4e} J, \
          W_int = {:.4e} J, balance error {worst:.2e} %",
         m.tet10.len(),
         m.tet.len(),
@@ -461,7 +516,13 @@ fn impulse_momentum_with_ties() {
         .map(|&n| n as usize)
         .find(|&n| m.ties.iter().all(|t| t.node as usize != n))
         .expect("an untied mid-edge node");
-    let model = Model::new(solver_mesh(&m, 0), vec![brain()], SolverConfig::default()).unwrap();
+    for f in FORMULATIONS {
+        impulse_momentum(&m, slave, mid, f);
+    }
+}
+
+fn impulse_momentum(m: &MixedBlock, slave: usize, mid: usize, f: Tet10Formulation) {
+    let model = Model::new(solver_mesh(m, 0), vec![brain()], with(f)).unwrap();
     let dt = model.dt();
     let pulse = ForceHistory::half_sine([2.0, -1.0, 0.5], 0.0, 200.0 * dt).unwrap();
     let mut state = model.initial_state();
@@ -541,13 +602,13 @@ fn mass_scaling_reports_added_mass() {
     );
 }
 
-fn dyn_model() -> (MixedBlock, Model) {
+fn dyn_model(f: Tet10Formulation) -> (MixedBlock, Model) {
     // 480 tetrahedra, 2/3 quadratic: more than one parallel chunk of each kind.
     let m = mixed([5, 4, 4], [0.05, 0.04, 0.04], |e| e % 3 != 0);
     let config = SolverConfig {
         check_interval: 10,
         bulk_viscosity: Some(Default::default()),
-        ..SolverConfig::default()
+        ..with(f)
     };
     let model = Model::new(
         solver_mesh(&m, 0),
@@ -594,7 +655,13 @@ fn bits(s: &SolverState) -> Vec<u64> {
 
 #[test]
 fn one_and_two_threads_are_bit_identical_and_snapshot_resumes() {
-    let (_, m) = dyn_model();
+    for f in FORMULATIONS {
+        threads_and_snapshot(f);
+    }
+}
+
+fn threads_and_snapshot(f: Tet10Formulation) {
+    let (_, m) = dyn_model(f);
     let a = in_pool(1, || {
         let mut s = start(&m);
         go(&m, &mut s, 40);
@@ -806,9 +873,18 @@ fn confined_fluid_column_carries_the_hydrostatic_gradient() {
         velocity: [0.0; 3],
     };
     let (rho, a, ramp) = (1040.0, 1000.0, 2e-3);
-    for (name, mat) in [
-        ("neo-Hookean", neo(5e5, 2.0 / 2.19e9, rho).1),
-        ("brain", brain()),
+    for (name, mat, f) in [
+        (
+            "neo-Hookean",
+            neo(5e5, 2.0 / 2.19e9, rho).1,
+            Tet10Formulation::ElementPressure,
+        ),
+        ("brain", brain(), Tet10Formulation::ElementPressure),
+        (
+            "brain, nodal pressure",
+            brain(),
+            Tet10Formulation::NodalPressure,
+        ),
     ] {
         let config = SolverConfig {
             constraints: vec![
@@ -817,7 +893,7 @@ fn confined_fluid_column_carries_the_hydrostatic_gradient() {
                 roller(sel(&|p| p[1].abs() < 1e-12), 1),
             ],
             bulk_viscosity: Some(Default::default()),
-            ..SolverConfig::default()
+            ..with(f)
         };
         let model = Model::new(solver_mesh(&m, 0), vec![mat], config).unwrap();
         let mass = model.mass().to_vec();

@@ -90,7 +90,20 @@
 //!
 //! **Quadratic tetrahedra and mid-side ties** ([`Mesh::tet10`], [`super::tet10`] for the
 //! element: P2/P0 mixed F-bar with 4 Gauss points, HRZ lumped mass, an element eigenvalue
-//! bound for the stable step). Their forces go to their own blocks of the element force
+//! bound for the stable step). With [`Tet10Formulation::NodalPressure`] (P2/P1) the volume
+//! ratio is a continuous linear field instead: every (corner node, material) pair of the
+//! quadratic elements is a slot with J_s = Σ_e v_e,i / Σ_e W_e,i, the current and
+//! reference corner volume shares of its elements ([`tet10::corner_volumes`],
+//! [`tet10::Reference::corner_weights`]: v_e,i = Σ_g w_g L_i(ξ_g) J_g), and each Gauss point
+//! of an element is evaluated at F̄_g = (J̄_g/J_g)^{1/3} F_g with J̄_g = Σ_i L_i(ξ_g) J_s(i).
+//! This is the variation of the nodal volumetric energy Σ_s W_s U(J_s) at small strain
+//! (δ Σ_s W_s U(J_s) = Σ_e Σ_g w_g p̃_g δJ_g, p̃ the linear interpolation of the nodal
+//! pressures U′(J_s)), so, unlike the element pressure, it puts pressure forces on the
+//! corner nodes; the corners are slots of the quadratic elements only (a tet4 of the same
+//! material keeps its own slots). Its stable-step bound uses the fully integrated
+//! volumetric stiffness ([`tet10::eigenvalue_bound`] with `nodal`), which bounds the
+//! assembled nodal one (by Cauchy–Schwarz, (Σ_e δv_e,i)² / Σ_e W_e,i ≤ Σ_e δv_e,i² / W_e,i
+//! and δv_e,i² / W_e,i ≤ Σ_g w_g L_i δJ_g²). Their forces go to their own blocks of the element force
 //! buffer (after the shells), their material states are [`SolverState::tet10_points`] (4 per
 //! element), their stresses [`Scratch::tet10_stress`]; mass scaling ([`Model::tet10_added_mass`],
 //! counted with the tetrahedra in [`MassScalingReport::scaled_tet`]) and bulk viscosity
@@ -249,6 +262,21 @@ pub enum TetFormulation {
     },
 }
 
+/// How quadratic tetrahedra treat the volumetric response (module doc, [`tet10`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum Tet10Formulation {
+    /// P2/P0 (default): one volume ratio J̄ = V/V0 per element ([`tet10`] module doc).
+    #[default]
+    ElementPressure,
+    /// P2/P1 (Taylor–Hood-like) nodal pressure per material: J̄ interpolated linearly
+    /// from corner values J_s = Σ_e v_e,i / Σ_e W_e,i over the quadratic elements of one
+    /// material at that corner node (module doc). About a tenth of the P2/P0 pressure
+    /// scatter in near-incompressible tissue (tests/solver_fluid_sphere.rs), but the
+    /// continuous pressure smooths a compressible material's wave front (a 1-D front
+    /// arrives 3.5 % late on 2 mm elements at ν = 0.3, tests/solver_tet10.rs).
+    NodalPressure,
+}
+
 /// A node set whose selected velocity components are prescribed (m/s); zero velocity is a
 /// fixed support. The first-step velocity update already applies them.
 #[derive(Debug, Clone, PartialEq)]
@@ -285,6 +313,8 @@ pub struct SolverConfig {
     pub hourglass: f64,
     /// Tetrahedron formulation (default: average nodal pressure, α = 0).
     pub tet: TetFormulation,
+    /// Quadratic tetrahedron formulation (default: element pressure, P2/P0).
+    pub tet10: Tet10Formulation,
     /// Steps between health checks, ≥ 1 (default 100).
     pub check_interval: u64,
     /// Start time t0 (s).
@@ -413,6 +443,7 @@ impl Default for SolverConfig {
             safety: 0.9,
             hourglass: hex8::DEFAULT_HOURGLASS,
             tet: TetFormulation::AverageNodalPressure { alpha: 0.0 },
+            tet10: Tet10Formulation::default(),
             check_interval: 100,
             t0: 0.0,
             constraints: Vec::new(),
@@ -567,6 +598,10 @@ pub struct Scratch {
     elem: Vec<ElemRecord>,
     tet_volume: Vec<f64>,
     slot_volume: Vec<f64>,
+    /// Current corner volume shares v_e,i of each quadratic tetrahedron (P2/P1).
+    tet10_corner: Vec<[f64; 4]>,
+    /// Volume ratio J_s of each quadratic (node, material) slot (P2/P1).
+    slot10_ratio: Vec<f64>,
     node_energy: Vec<[f64; 4]>,
     /// Contact force of each impactor candidate node (N).
     contact_candidate: Vec<[f64; 3]>,
@@ -667,6 +702,12 @@ pub struct Model {
     /// Per material (K, μ) of the tet10 step bound: K = ρc² − 4μ/3, μ the initial shear
     /// modulus (Pa).
     bound_moduli: Vec<(f64, f64)>,
+    /// P2/P1 slots of the quadratic tetrahedra, one per (corner node, material): the slot
+    /// of each element corner, the entries 4e + i of each slot (CSR) and W_s = Σ W_e,i.
+    tet10_slot: Vec<[u32; 4]>,
+    slot10_ptr: Vec<u32>,
+    slot10_entry: Vec<u32>,
+    slot10_w0: Vec<f64>,
 }
 
 #[inline(always)]
@@ -1054,6 +1095,33 @@ impl Model {
             slot_v0.push(v0);
             slot_ptr.push(slot_tet.len() as u32);
         }
+        // P2/P1 slots: one per (corner node, material) pair of the quadratic tetrahedra.
+        let mut corners10: Vec<(u32, u32, u32)> = Vec::with_capacity(4 * mesh.tet10.len());
+        for (e, conn) in mesh.tet10.iter().enumerate() {
+            for (c, &n) in conn[..4].iter().enumerate() {
+                corners10.push((n, mesh.tet10_material[e], (4 * e + c) as u32));
+            }
+        }
+        corners10.sort_unstable();
+        let mut tet10_slot = vec![[0u32; 4]; mesh.tet10.len()];
+        let mut slot10_ptr = vec![0u32];
+        let mut slot10_entry = Vec::with_capacity(corners10.len());
+        let mut slot10_w0 = Vec::new();
+        let mut i = 0;
+        while i < corners10.len() {
+            let (n, m, _) = corners10[i];
+            let s = slot10_w0.len() as u32;
+            let mut w0 = 0.0;
+            while i < corners10.len() && corners10[i].0 == n && corners10[i].1 == m {
+                let entry = corners10[i].2 as usize;
+                slot10_entry.push(entry as u32);
+                w0 += tet10_ref[entry / 4].corner_weights()[entry % 4];
+                tet10_slot[entry / 4][entry % 4] = s;
+                i += 1;
+            }
+            slot10_w0.push(w0);
+            slot10_ptr.push(slot10_entry.len() as u32);
+        }
         // Constraints.
         let mut bc_mask = vec![0u8; nn];
         let mut bc_velocity = vec![[0.0; 3]; nn];
@@ -1143,6 +1211,10 @@ impl Model {
             tet10_mass,
             tet10_len0: Vec::new(),
             bound_moduli,
+            tet10_slot,
+            slot10_ptr,
+            slot10_entry,
+            slot10_w0,
         };
         model.tet10_len0 = (0..model.mesh.tet10.len())
             .map(|e| {
@@ -1525,7 +1597,9 @@ impl Model {
             return 0.0;
         };
         let (k, mu) = self.bound_moduli[self.mesh.tet10_material[e] as usize];
-        let lam = tet10::eigenvalue_bound(&b, &vg, self.tet10_v0[e], &self.tet10_mass[e], k, mu);
+        let nodal = self.config.tet10 == Tet10Formulation::NodalPressure;
+        let lam =
+            tet10::eigenvalue_bound(&b, &vg, self.tet10_v0[e], &self.tet10_mass[e], k, mu, nodal);
         2.0 / lam.sqrt()
     }
 
@@ -1612,6 +1686,8 @@ impl Model {
             ],
             tet_volume: vec![0.0; nt],
             slot_volume: vec![0.0; self.slot_v0.len()],
+            tet10_corner: vec![[0.0; 4]; self.mesh.tet10.len()],
+            slot10_ratio: vec![0.0; self.slot10_w0.len()],
             node_energy: vec![[0.0; 4]; nn],
             contact_candidate: vec![
                 [0.0; 3];
@@ -1645,6 +1721,8 @@ impl Model {
             && state.shell_thickness_stretch.len() == self.shells.len()
             && scratch.shell.len() == self.shells.len()
             && scratch.slot_volume.len() == self.slot_v0.len()
+            && scratch.tet10_corner.len() == self.mesh.tet10.len()
+            && scratch.slot10_ratio.len() == self.slot10_w0.len()
             && state.impactor.is_some() == self.config.impactor.is_some()
             && scratch.contact.len()
                 == if self.config.impactor.is_some() {
@@ -1957,6 +2035,7 @@ impl Model {
         e: usize,
         u: &[[f64; 3]],
         v: &[[f64; 3]],
+        corner_j: Option<&[f64; 4]>,
         points: &mut [PointState; 4],
         out: &mut [[f64; 3]],
     ) -> tet10::ElementEval {
@@ -1972,6 +2051,7 @@ impl Model {
             &self.materials[m],
             &self.step_factors[m],
             points,
+            corner_j,
             |rate, vol| {
                 self.bulk_pressure(&Matrix3::from_diagonal_element(rate / 3.0), m, len, vol)
             },
@@ -2190,6 +2270,37 @@ impl Model {
             &mut state.shell_thickness_stretch,
             &mut scratch.shell,
         );
+        let nodal = self.config.tet10 == Tet10Formulation::NodalPressure;
+        if nodal {
+            scratch
+                .tet10_corner
+                .par_chunks_mut(CHUNK)
+                .enumerate()
+                .for_each(|(c, vc)| {
+                    for (k, vol) in vc.iter_mut().enumerate() {
+                        let e = c * CHUNK + k;
+                        let ue = gather(&self.mesh.tet10[e], u);
+                        *vol = tet10::corner_volumes(&self.tet10_ref[e], &ue);
+                    }
+                });
+            let cv = &scratch.tet10_corner[..];
+            scratch
+                .slot10_ratio
+                .par_chunks_mut(NODE_CHUNK)
+                .enumerate()
+                .for_each(|(c, sc)| {
+                    for (k, sj) in sc.iter_mut().enumerate() {
+                        let s = c * NODE_CHUNK + k;
+                        let (a, b) = (self.slot10_ptr[s] as usize, self.slot10_ptr[s + 1] as usize);
+                        let mut acc = 0.0;
+                        for &i in &self.slot10_entry[a..b] {
+                            acc += cv[i as usize / 4][i as usize % 4];
+                        }
+                        *sj = acc / self.slot10_w0[s];
+                    }
+                });
+        }
+        let sj = &scratch.slot10_ratio[..];
         tet10_force
             .par_chunks_mut(10 * CHUNK)
             .zip(state.tet10_points.par_chunks_mut(CHUNK))
@@ -2198,7 +2309,15 @@ impl Model {
             .for_each(|(c, ((fc, pc), flc))| {
                 for (k, p) in pc.iter_mut().enumerate() {
                     let e = c * CHUNK + k;
-                    let ev = self.tet10_element(e, u, v, p, &mut fc[10 * k..10 * k + 10]);
+                    let corner_j = nodal.then(|| self.tet10_slot[e].map(|s| sj[s as usize]));
+                    let ev = self.tet10_element(
+                        e,
+                        u,
+                        v,
+                        corner_j.as_ref(),
+                        p,
+                        &mut fc[10 * k..10 * k + 10],
+                    );
                     mark(&mut flc[k], ev.jacobian, ev.finite, ev.stress, ev.bulk);
                 }
             });

@@ -57,7 +57,7 @@ pub use contact::{impact_site, ImpactSite, Impactor, ImpactorFace, ImpactorState
 pub use error::{ElementKind, SolverError};
 pub use explicit::{
     BulkViscosity, Energies, MassScaling, MassScalingReport, Mesh, Model, Scratch, SolverConfig,
-    SolverState, TetFormulation, VelocityConstraint,
+    SolverState, Tet10Formulation, TetFormulation, VelocityConstraint,
 };
 pub use from_mesh::{
     added_mass_per_structure, from_mesh, from_mesh_with, gas_free_quadratic,

@@ -38,6 +38,23 @@
 //! ε̇_v = V̇/V = Σ_g w_g J_g tr L_g / V, consistent with F̄_g. One-point-per-Gauss-point
 //! integration of a complete quadratic field is full integration: no hourglass modes.
 //!
+//! **Nodal pressure (P2/P1)**, optional ([`crate::solver::Tet10Formulation`]): J̄ at Gauss
+//! point g is Σ_i L_i(ξ_g) J_i, J_i the volume ratio of the element's corner node i
+//! averaged over the quadratic elements of the same material there (the solver's slots,
+//! from [`corner_volumes`] and [`Reference::corner_weights`]); `element_forces` takes these
+//! corner values and applies the same formula with J̄_g in place of J̄. A constant element
+//! pressure gives a straight element's corners no force (∫ ∇N_corner dV = 0); the linear
+//! one does, and it carries a linear (hydrostatic) pressure exactly.
+//!
+//! **Limit under inertial loads (both formulations).** The HRZ masses below make the
+//! inertia of a uniformly accelerated element m/36 per corner and 4m/27 per mid-edge node,
+//! whereas the load that a pressure gradient balances is the consistent one, −m/20 and
+//! m/5. About a third of the inertial load is therefore carried by the shear stiffness, on
+//! a time scale h/sqrt(G/ρ): in near-incompressible brain tissue (G ≈ kPa) the pressure
+//! gradient of an accelerated region builds up over about a millisecond and rings, where
+//! linear tetrahedra and hexahedra follow within the acoustic transit
+//! (tests/solver_fluid_sphere.rs prints the histories). Settled, both carry ρ a.
+//!
 //! **HRZ lumped mass** (Hinton, Rock & Zienkiewicz 1976). m_I = m M_II / Σ_J M_JJ with the
 //! consistent diagonal M_II = ∫ ρ N_I² dV and m = ρ V0. With
 //! ∫ L_i^a L_j^b dV = a! b! 3! V / (a + b + 3)! on a straight tetrahedron:
@@ -180,6 +197,28 @@ impl Reference {
     pub fn volume(&self) -> f64 {
         self.w0.iter().sum()
     }
+
+    /// Reference volume shares of the corners, W_i = Σ_g w_g L_i(ξ_g) (m³): the weights
+    /// of the P2/P1 nodal volume ratio ([`corner_volumes`]); V0/4 each on a straight
+    /// element.
+    pub fn corner_weights(&self) -> [f64; 4] {
+        std::array::from_fn(|i| (0..4).map(|g| self.w0[g] * GAUSS_POINTS[g][i]).sum())
+    }
+}
+
+/// Deformation gradient F = I + Σ_I u_I ⊗ B0_I at one Gauss point with reference gradients
+/// `b0` (1/m) and nodal displacements `ue` (m).
+#[inline]
+fn deformation_gradient(b0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> Matrix3<f64> {
+    let mut f = Matrix3::<f64>::identity();
+    for i in 0..10 {
+        for rr in 0..3 {
+            for c in 0..3 {
+                f[(rr, c)] += ue[i][rr] * b0[i][c];
+            }
+        }
+    }
+    f
 }
 
 /// Whether the mid-edge nodes of `x` lie at their edge midpoints within 1e-9 of the
@@ -252,7 +291,10 @@ pub fn mass_fractions(x: &[[f64; 3]; 10]) -> [f64; 10] {
 /// Upper bound (1/s²) of the largest eigenvalue of M⁻¹K_e of the linearised mixed element
 /// (module doc): λ_vol + λ_dev from the current gradients `b[g][I]` (1/m), the current
 /// Gauss volumes `vg[g]` = w_g J_g (m³), the reference volume `v0` (m³), the element's
-/// lumped masses `m` (kg), and the moduli `bulk` K and `shear` μ (Pa).
+/// lumped masses `m` (kg), and the moduli `bulk` K and `shear` μ (Pa). With `nodal`
+/// (P2/P1 nodal pressure) λ_vol is that of the fully integrated volumetric stiffness,
+/// K λ_max(A), A_gh = sqrt(V_g V_h) Σ_I b_Ig · b_Ih / m_I (4 × 4), which bounds the
+/// assembled nodal-pressure stiffness (module doc) and is ≥ the P2/P0 rank-one value.
 pub fn eigenvalue_bound(
     b: &[[[f64; 3]; 10]; 4],
     vg: &[f64; 4],
@@ -260,21 +302,35 @@ pub fn eigenvalue_bound(
     m: &[f64; 10],
     bulk: f64,
     shear: f64,
+    nodal: bool,
 ) -> f64 {
-    // β_I = (1/V) Σ_g V_g b_Ig = ∂V/∂x_I / V.
     let vol: f64 = vg.iter().sum();
-    let mut lam_vol = 0.0;
-    for i in 0..10 {
-        let mut beta = [0.0; 3];
-        for g in 0..4 {
-            for c in 0..3 {
-                beta[c] += vg[g] * b[g][i][c];
+    let lam_vol = if nodal {
+        let a = nalgebra::Matrix4::from_fn(|g, h| {
+            let mut s = 0.0;
+            for i in 0..10 {
+                s += (b[g][i][0] * b[h][i][0] + b[g][i][1] * b[h][i][1] + b[g][i][2] * b[h][i][2])
+                    / m[i];
             }
+            s * (vg[g] * vg[h]).sqrt()
+        });
+        let top = a.symmetric_eigenvalues().max();
+        bulk.max(0.0) * top
+    } else {
+        // β_I = (1/V) Σ_g V_g b_Ig = ∂V/∂x_I / V.
+        let mut lam = 0.0;
+        for i in 0..10 {
+            let mut beta = [0.0; 3];
+            for g in 0..4 {
+                for c in 0..3 {
+                    beta[c] += vg[g] * b[g][i][c];
+                }
+            }
+            let b2 = (beta[0] * beta[0] + beta[1] * beta[1] + beta[2] * beta[2]) / (vol * vol);
+            lam += b2 / m[i];
         }
-        let b2 = (beta[0] * beta[0] + beta[1] * beta[1] + beta[2] * beta[2]) / (vol * vol);
-        lam_vol += b2 / m[i];
-    }
-    lam_vol *= bulk.max(0.0) * vol;
+        lam * bulk.max(0.0) * vol
+    };
     // Ĝ_IJ = Σ_g V_g b_Ig · b_Jg, scaled by 1/sqrt(m_I m_J).
     let mut gmat = [[0.0; 10]; 10];
     for i in 0..10 {
@@ -399,7 +455,9 @@ pub struct ElementEval {
 
 /// Nodal forces (N, into `out`, 10 blocks) of one element (module doc) from its reference
 /// data `r` (V0 = `v0`), nodal displacements `ue` (m) and velocities `ve` (m/s), the
-/// material `mat` with its step factors and the 4 point states; `bulk(ε̇_v, V)` gives the
+/// material `mat` with its step factors and the 4 point states, J̄ from `corner_j` (the
+/// corner volume ratios J_i of the P2/P1 nodal pressure, J̄_g = Σ_i L_i(ξ_g) J_i) or, when
+/// `None`, the element's V/V0 (P2/P0); `bulk(ε̇_v, V)` gives the
 /// bulk-viscous pressure q (Pa) and dissipation (J) for the volume rate ε̇_v (1/s) and
 /// volume V (m³). An inverted element (some J_g or J̄ ≤ 0) gets zero forces and leaves its
 /// states untouched.
@@ -413,6 +471,7 @@ pub fn element_forces<M, B>(
     mat: &M,
     step: &crate::material::StepFactors,
     points: &mut [crate::material::PointState; 4],
+    corner_j: Option<&[f64; 4]>,
     bulk: B,
     out: &mut [[f64; 3]],
 ) -> ElementEval
@@ -425,22 +484,22 @@ where
     let mut jg = [0.0; 4];
     let mut jmin = f64::INFINITY;
     for g in 0..4 {
-        let b = &r.b0[g];
-        let mut f = Matrix3::<f64>::identity();
-        for i in 0..10 {
-            for rr in 0..3 {
-                for c in 0..3 {
-                    f[(rr, c)] += ue[i][rr] * b[i][c];
-                }
-            }
-        }
+        let f = deformation_gradient(&r.b0[g], ue);
         jg[g] = f.determinant();
         jmin = jmin.min(jg[g]);
         fg[g] = f;
     }
     let vol: f64 = (0..4).map(|g| r.w0[g] * jg[g]).sum();
-    let jbar = vol / v0;
-    let jm = jmin.min(jbar);
+    // J̄ at each Gauss point: the element's V/V0 (P2/P0), or the linear interpolation of
+    // the corner values (P2/P1, nodal pressure).
+    let jbar: [f64; 4] = match corner_j {
+        None => [vol / v0; 4],
+        Some(c) => std::array::from_fn(|g| {
+            let l = &GAUSS_POINTS[g];
+            l[0] * c[0] + l[1] * c[1] + l[2] * c[2] + l[3] * c[3]
+        }),
+    };
+    let jm = jbar.iter().fold(jmin, |a, &b| a.min(b));
     if jm.is_nan() || jm <= 0.0 {
         out[..10].fill([0.0; 3]);
         return ElementEval {
@@ -479,7 +538,7 @@ where
     out[..10].fill([0.0; 3]);
     let mut avg = Matrix3::<f64>::zeros();
     for g in 0..4 {
-        let fbar = fg[g] * super::kernel::cbrt(jbar / jg[g]);
+        let fbar = fg[g] * super::kernel::cbrt(jbar[g] / jg[g]);
         let lbar = lg[g] + Matrix3::identity() * ((rate - lg[g].trace()) / 3.0);
         let s6 = mat.cauchy_stress_sym6(&fbar, &lbar, step, &mut points[g]);
         let sig = from_sym6(&s6);
@@ -487,7 +546,7 @@ where
         avg += sig * vg;
         let p = sig.trace() / 3.0;
         let dev = sig - Matrix3::identity() * p;
-        let s = dev * (r.w0[g] * jbar) + Matrix3::identity() * (vg * (p - q));
+        let s = dev * (r.w0[g] * jbar[g]) + Matrix3::identity() * (vg * (p - q));
         for (i, o) in out[..10].iter_mut().enumerate() {
             let b = bg[g][i];
             for rr in 0..3 {
@@ -506,6 +565,20 @@ where
     }
 }
 
+/// Current volume shares of the 4 corners of an element (P2/P1 nodal pressure, module
+/// doc): v_i = Σ_g w_g L_i(ξ_g) J_g (m³), L_i the corner's barycentric coordinate at Gauss
+/// point g, J_g = det F_g; Σ_i v_i = V. At rest v_i = [`Reference::corner_weights`].
+pub fn corner_volumes(r: &Reference, ue: &[[f64; 3]; 10]) -> [f64; 4] {
+    let mut out = [0.0; 4];
+    for ((b0, w), lg) in r.b0.iter().zip(&r.w0).zip(&GAUSS_POINTS) {
+        let vg = w * deformation_gradient(b0, ue).determinant();
+        for (o, l) in out.iter_mut().zip(lg) {
+            *o += l * vg;
+        }
+    }
+    out
+}
+
 /// Gradients `b[g][I]` (1/m) of the 10 nodes at the 4 Gauss points.
 pub type GaussGradients = [[[f64; 3]; 10]; 4];
 
@@ -516,14 +589,7 @@ pub fn current_gradients(r: &Reference, ue: &[[f64; 3]; 10]) -> Option<(GaussGra
     let mut vg = [0.0; 4];
     for g in 0..4 {
         let b0 = &r.b0[g];
-        let mut f = Matrix3::<f64>::identity();
-        for i in 0..10 {
-            for rr in 0..3 {
-                for c in 0..3 {
-                    f[(rr, c)] += ue[i][rr] * b0[i][c];
-                }
-            }
-        }
+        let f = deformation_gradient(b0, ue);
         let j = f.determinant();
         if !(j > 0.0 && j.is_finite()) {
             return None;
@@ -784,7 +850,7 @@ mod tests {
                 let r = Reference::new(&x).unwrap();
                 let v0 = r.volume();
                 let m = mass_fractions(&x).map(|f| f * rho * v0);
-                let bound = eigenvalue_bound(&r.b0, &r.w0, v0, &m, bulk, shear);
+                let bound = eigenvalue_bound(&r.b0, &r.w0, v0, &m, bulk, shear, false);
                 let exact = exact_eigenvalue(&x, rho, bulk, shear);
                 let ratio = bound / exact;
                 assert!(ratio >= 1.0 - 1e-12, "bound {bound} below {exact}");
@@ -796,6 +862,71 @@ mod tests {
         // Near-incompressible: the bound is tight (the rank-one volume part dominates).
         assert!(best < 1.01, "{best}");
         assert!(worst < 3.0, "{worst}");
+    }
+
+    /// The nodal-pressure bound (fully integrated volume stiffness) is at least the P2/P0
+    /// one and above the exact eigenvalue of the fully integrated linear element, whose
+    /// stiffness Σ_g V_g Bᵀ (λ 1⊗1 + 2μ I) B bounds the nodal one (30 × 30, lumped masses).
+    #[test]
+    fn nodal_bound_is_above_the_fully_integrated_eigenvalue() {
+        let rho = 1040.0;
+        for (bulk, shear) in [(2.19e9, 8.4e4), (1.0e9, 0.46e9)] {
+            for x in shapes() {
+                let r = Reference::new(&x).unwrap();
+                let v0 = r.volume();
+                let m = mass_fractions(&x).map(|f| f * rho * v0);
+                let p0 = eigenvalue_bound(&r.b0, &r.w0, v0, &m, bulk, shear, false);
+                let p1 = eigenvalue_bound(&r.b0, &r.w0, v0, &m, bulk, shear, true);
+                assert!(p1 >= p0 * (1.0 - 1e-12), "{p1} < {p0}");
+                // Exact: K_e = Σ_g V_g [μ (b·b I + b ⊗ b) − 2μ/3 b ⊗ b + K b ⊗ b] blocks.
+                let mut k = DMatrix::<f64>::zeros(30, 30);
+                for g in 0..4 {
+                    let (b, w) = (&r.b0[g], r.w0[g]);
+                    for i in 0..10 {
+                        for j in 0..10 {
+                            let bb: f64 = (0..3).map(|c| b[i][c] * b[j][c]).sum();
+                            for a in 0..3 {
+                                for c in 0..3 {
+                                    let d = if a == c { shear * bb } else { 0.0 };
+                                    let lam = bulk - 2.0 * shear / 3.0;
+                                    k[(3 * i + a, 3 * j + c)] += w
+                                        * (d + lam * b[i][a] * b[j][c] + shear * b[i][c] * b[j][a]);
+                                }
+                            }
+                        }
+                    }
+                }
+                let mut sk = k.clone();
+                for i in 0..30 {
+                    for j in 0..30 {
+                        sk[(i, j)] = k[(i, j)] / (m[i / 3] * m[j / 3]).sqrt();
+                    }
+                }
+                let exact = SymmetricEigen::new(sk).eigenvalues.max();
+                assert!(p1 >= exact * (1.0 - 1e-9), "nodal bound {p1} below {exact}");
+            }
+        }
+    }
+
+    /// Corner weights are V0/4 on a straight element and sum to V0; under a uniform
+    /// dilatation F = (1 + ε) I the corner volumes are J W_i, J = (1 + ε)³.
+    #[test]
+    fn corner_volumes_of_a_uniform_dilatation() {
+        for x in shapes() {
+            let r = Reference::new(&x).unwrap();
+            let v0 = r.volume();
+            let w = r.corner_weights();
+            for wi in w {
+                assert!((wi - v0 / 4.0).abs() < 1e-12 * v0, "{w:?} vs {v0}");
+            }
+            let eps = 0.01;
+            let ue: [[f64; 3]; 10] = x.map(|p| p.map(|c| eps * c));
+            let v = corner_volumes(&r, &ue);
+            let j = (1.0 + eps).powi(3);
+            for (vi, wi) in v.iter().zip(&w) {
+                assert!((vi - j * wi).abs() < 1e-12 * v0, "{v:?}");
+            }
+        }
     }
 
     #[test]
