@@ -3,7 +3,9 @@
 //! tet4 route, every element given the brain material), and on structured blocks of about
 //! 100 000 elements (and a block of about 30 000 quadratic tetrahedra, tet10), for 1 and 2
 //! threads, with the breakdown by stage (for tet10 the material stage covers its 4 Gauss
-//! points per element).
+//! points per element, also for the composite formulation's 8 sub-tetrahedra). The tet10
+//! block runs each formulation (P2/P0, P2/P1, composite) and prints its stable step Δt
+//! and the simulated time per wall second per core, since their steps differ.
 //!
 //! Run: `cargo bench --bench solver [-- head|block] [hex|tet|tet10] [quick] [cpu] [<element size mm>]`
 //! (default: head and block, 4 mm; `hex`/`tet`/`tet10` limit the block cases, `quick` runs 1 repeat
@@ -26,7 +28,7 @@ use headmodel::material::{Material, MaterialLibrary, PointState, Solid, SolidMat
 use headmodel::mesh::{build_mesh, MeshMethod, MeshOptions};
 use headmodel::solver::{
     block, from_mesh, hex8, tet10, tet4, ForceHistory, ForcePatch, Mesh, Model, SolverConfig,
-    TetFormulation,
+    Tet10Formulation, TetFormulation,
 };
 use nalgebra::Matrix3;
 use rayon::prelude::*;
@@ -150,10 +152,11 @@ fn kinematics(mesh: &Mesh, u: &[[f64; 3]], v: &[[f64; 3]]) -> Vec<(Matrix3<f64>,
     out
 }
 
-fn bench(name: &str, mesh: Mesh, patch: Option<ForcePatch>) {
+fn bench(name: &str, mesh: Mesh, patch: Option<ForcePatch>, tet10: Tet10Formulation) {
     let n_elem = mesh.hex.len() + mesh.tet.len() + mesh.tet10.len();
     let config = SolverConfig {
         tet: TetFormulation::AverageNodalPressure { alpha: 0.0 },
+        tet10,
         check_interval: 1000,
         ..SolverConfig::default()
     };
@@ -236,6 +239,13 @@ fn bench(name: &str, mesh: Mesh, patch: Option<ForcePatch>) {
             [median(steps), median(forces), median(mats), median(loads)]
         });
         let rate = n_elem as f64 / step_t / threads as f64;
+        if !model.mesh().tet10.is_empty() {
+            println!(
+                "    Δt = {:.4e} s, {:.3} µs simulated per wall second per core",
+                model.dt(),
+                1e6 * model.dt() / step_t / threads as f64
+            );
+        }
         println!(
             "{name:<34} {threads} | {:>7.3} | {:>8.2} | {:>8.2} ({:>5.2}) | {:>6.2} | {:>6.3}",
             rate / 1e6,
@@ -288,7 +298,12 @@ fn main() {
         for (kind, method) in [("hex8", MeshMethod::Hex), ("tet4 ANP", MeshMethod::Tet)] {
             let (mesh, patch) = head(h_mm * 1e-3, method);
             let n = mesh.hex.len() + mesh.tet.len();
-            bench(&format!("head {h_mm} mm {kind} ({n})"), mesh, Some(patch));
+            bench(
+                &format!("head {h_mm} mm {kind} ({n})"),
+                mesh,
+                Some(patch),
+                Tet10Formulation::default(),
+            );
         }
     }
     let only10 = args.iter().any(|a| a == "tet10");
@@ -306,6 +321,7 @@ fn main() {
                     ..Mesh::default()
                 },
                 None,
+                Tet10Formulation::default(),
             );
         }
         if args.iter().any(|a| a == "hex") {
@@ -323,6 +339,7 @@ fn main() {
                 ..Mesh::default()
             },
             None,
+            Tet10Formulation::default(),
         );
     }
     if want("block") && !args.iter().any(|a| a == "hex" || a == "tet") {
@@ -331,15 +348,18 @@ fn main() {
         let x = block::nodes(nq, [0.017; 3]);
         let m = block::tet4_to_mixed(&x, &block::tetrahedra(nq), |_| true);
         let n = m.tet10.len();
-        bench(
-            &format!("block tet10 ({n})"),
-            Mesh {
-                nodes: m.nodes,
-                tet10_material: vec![0; n],
-                tet10: m.tet10,
-                ..Mesh::default()
-            },
-            None,
-        );
+        let mesh = Mesh {
+            nodes: m.nodes,
+            tet10_material: vec![0; n],
+            tet10: m.tet10,
+            ..Mesh::default()
+        };
+        for (label, f) in [
+            ("P2/P0", Tet10Formulation::ElementPressure),
+            ("P2/P1", Tet10Formulation::NodalPressure),
+            ("composite", Tet10Formulation::Composite),
+        ] {
+            bench(&format!("block tet10 {label} ({n})"), mesh.clone(), None, f);
+        }
     }
 }

@@ -2,9 +2,9 @@
 //! the scenario runner (`mesh.quadratic`).
 //!
 //! A brain ball (r < 14 mm, cerebrum grey matter) bonded in a skull shell (to 20 mm) is
-//! pushed along −y by a half-sine F(t) = F0 sin(π t / T), F0 = 300 N, T = 0.2 ms, spread
-//! area-weighted over the whole exterior (a patch radius larger than the ball: a uniform
-//! traction, no local bending). The pulse is slow against the brain's wave transit
+//! pushed along −y by a half-sine F(t) = F0 sin(π t / T), F0 = 300 N, T = 0.2 ms (or
+//! `--duration`), spread area-weighted over the whole exterior (a patch radius larger than
+//! the ball: a uniform traction, no local bending). The pulse is slow against the brain's wave transit
 //! (≈ 20 µs), so the brain is in quasi-static equilibrium with the acceleration
 //! a(t) = F(t)/M: the pressure difference between two sensors 14 mm apart along y is
 //! Δp = ρ a(t) · 14 mm (an accelerated fluid-filled container), ρ = 1040 kg/m³.
@@ -12,17 +12,22 @@
 //! Prints Δp / (ρ a L) over time for the linear mesh and for the same mesh with every
 //! element quadratic ("all"), each run's momentum against the impulse, and a probe: the
 //! sensors' tracker reading against the solver's own element stresses −tr σ / 3 after
-//! stepping the same case by hand. Last measured (element size 6 mm, 1 thread, 1764
-//! elements): from 40 µs on, linear 0.99–1.07, quadratic 0.64–0.69 (0.65–0.69 with
-//! `--no-membranes`, so not the tied mid-edge nodes under the dura shells); both momenta
-//! equal the impulse to 0.3 %; the tracker reads exactly the solver's −tr σ / 3 on both
-//! meshes, and the hand-stepped run equals the runner's. Both are discretisations of the
-//! same problem, so the quadratic brain carrying two thirds of the quasi-static pressure
-//! gradient is an open question for the tet10 element (`solver::tet10`), not for the runner
-//! or the tracker.
+//! stepping the same case by hand.
 //!
-//! `cargo run --release --example tet10_brain_pressure [element size in mm] [--no-membranes]`
-//! (`--no-membranes`: no shells, hence no tied mid-edge nodes on the interface).
+//! Last measured (element size 6 mm, 1 thread, 1764 elements). T = 0.2 ms: from 40 µs on,
+//! linear 0.99–1.07, quadratic 0.64–0.69 (0.65–0.69 with `--no-membranes`, so not the tied
+//! mid-edge nodes under the dura shells); both momenta equal the impulse to 0.3 %; the
+//! tracker reads exactly the solver's −tr σ / 3 on both meshes. `--duration 2` (T = 2 ms,
+//! to 1 ms): linear 0.999–1.005 throughout; quadratic 0.656 at 0.1 ms, 0.835 at 0.3 ms,
+//! 0.978 at 0.5 ms, then 1.000–1.013. So the quadratic brain is right once settled and
+//! lags on a time scale of about half a millisecond: the tet10's HRZ-lumped inertia is
+//! partly carried by the shear stiffness, whose time scale h / sqrt(G/ρ) is long in brain
+//! tissue (`solver::tet10` module doc, "Limit under inertial loads"; the same lag in the
+//! fluid-filled sphere of tests/solver_fluid_sphere.rs, with a rigid wall).
+//!
+//! `cargo run --release --example tet10_brain_pressure [element size in mm] [--no-membranes]
+//! [--duration T_ms]` (`--no-membranes`: no shells, hence no tied mid-edge nodes on the
+//! interface; `--duration`: the pulse length in ms, default 0.2; the run goes to T/2).
 
 use std::path::Path;
 
@@ -36,7 +41,6 @@ use headmodel::scenario::{run, Case, RunOptions, ScenarioConfig};
 const MM: f64 = 1e-3;
 const N: usize = 44;
 const F0: f64 = 300.0;
-const T: f64 = 0.2e-3;
 
 fn main() -> Result<(), Box<dyn std::error::Error>> {
     let h: f64 = std::env::args()
@@ -47,6 +51,16 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         .unwrap_or(6.0)
         * MM;
     let no_membranes = std::env::args().any(|a| a == "--no-membranes");
+    let args: Vec<String> = std::env::args().collect();
+    let t_pulse: f64 = match args.iter().position(|a| a == "--duration") {
+        Some(i) => {
+            let v = args.get(i + 1).ok_or("--duration needs a value in ms")?;
+            v.parse::<f64>()
+                .map_err(|e| format!("--duration {v:?}: {e}"))?
+                * 1e-3
+        }
+        None => 0.2e-3,
+    };
     let dir = tempfile::tempdir()?;
     let labels = dir.path().join("ball.nii.gz");
     write_ball(&labels)?;
@@ -75,18 +89,18 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             loads: vec![LoadSpec::Force {
                 csv: None,
                 peak: Some(F0),
-                duration: Some(T),
+                duration: Some(t_pulse),
                 direction: [0.0, -1.0, 0.0],
                 radius: 0.045,
                 site: None,
             }],
-            end_time: 0.1e-3,
+            end_time: 0.5 * t_pulse,
             mass_scaling_dt: None,
             sensors: Some(vec![sensor("front", 7.0), sensor("back", -7.0)]),
             brain: Some(vec!["cerebrum_grey_matter".into()]),
             thresholds: ThresholdSpec::default(),
             output: OutputSpec {
-                interval: 0.01e-3,
+                interval: 0.05 * t_pulse,
                 vtu_interval: None,
                 plots: false,
             },
@@ -98,7 +112,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         let t = std::time::Instant::now();
         let s = run(&config, &opts)?;
         let pi = std::f64::consts::PI;
-        let j = F0 * T / pi * (1.0 - (pi * s.time / T).cos());
+        let j = F0 * t_pulse / pi * (1.0 - (pi * s.time / t_pulse).cos());
         println!(
             "{name}: {} ({} solver elements), dt {:.3e} s, {:.1} s; momentum y {:.6e} vs impulse {:.6e} N s",
             s.mesh,
@@ -146,7 +160,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
         }
         let (_, rows) = read_csv(&out.join("sensors.csv"))?;
         for r in rows.iter().skip(1) {
-            let a = F0 * (pi * r[0] / T).sin() / s.mass;
+            let a = F0 * (pi * r[0] / t_pulse).sin() / s.mass;
             println!(
                 "  t = {:6.1} µs  Δp = {:9.0} Pa  ρaL = {:9.0} Pa  ratio {:.3}",
                 r[0] * 1e6,

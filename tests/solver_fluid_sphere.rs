@@ -296,4 +296,6 @@ fn tet10_sphere_carries_rho_a() {
     let p1 = accelerated_sphere(MeshMethod::Tet, 5e-3, true, Tet10Formulation::NodalPressure);
     check("tet10 P2/P1", &p1);
     assert!(p1.residual < 0.3 * p0.residual, "{p0:?} {p1:?}");
+    let c = accelerated_sphere(MeshMethod::Tet, 5e-3, true, Tet10Formulation::Composite);
+    check("tet10 composite", &c);
 }

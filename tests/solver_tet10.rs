@@ -15,10 +15,11 @@ use nalgebra::{DMatrix, DVector};
 use solver_common::*;
 
 /// A mixed mesh of a perturbed block: Kuhn tetrahedra, element e quadratic where `q(e)`.
-/// Both volumetric formulations of the quadratic tetrahedron.
-const FORMULATIONS: [Tet10Formulation; 2] = [
+/// The formulations of the quadratic tetrahedron.
+const FORMULATIONS: [Tet10Formulation; 3] = [
     Tet10Formulation::ElementPressure,
     Tet10Formulation::NodalPressure,
+    Tet10Formulation::Composite,
 ];
 
 /// The default configuration with quadratic formulation `f`.
@@ -136,6 +137,7 @@ fn wave_arrival_time_in_a_tet10_bar() {
     for (f, tol) in [
         (Tet10Formulation::ElementPressure, 0.03),
         (Tet10Formulation::NodalPressure, 0.05),
+        (Tet10Formulation::Composite, 0.05),
     ] {
         wave_arrival(f, tol);
     }
@@ -368,8 +370,17 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
     );
     let (n, n_avg, n_rms, n_crms) = lame_solve(
         solver_mesh(&coarse, 0),
-        f10,
+        f10.clone(),
         Tet10Formulation::NodalPressure,
+    );
+    let (c, c_avg, c_rms, c_crms) =
+        lame_solve(solver_mesh(&coarse, 0), f10, Tet10Formulation::Composite);
+    println!(
+        "Lamé cylinder, tet10 composite (4×8): {c:.6e} ({:+.2} %), element mean stress / \
+         exact: mean {c_avg:.3} RMS dev {:.1} % (cell averages {:.1} %)",
+        100.0 * (c / ur - 1.0),
+        100.0 * c_rms,
+        100.0 * c_crms
     );
     let fine_nodes = annulus(8, 16);
     let tets = block::tetrahedra([8, 16, 1]);
@@ -644,7 +655,12 @@ fn bits(s: &SolverState) -> Vec<u64> {
         .chain(&s.velocity)
         .flat_map(|v| v.iter().map(|c| c.to_bits()))
         .collect();
-    for p in s.tet_points.iter().chain(s.tet10_points.iter().flatten()) {
+    for p in s
+        .tet_points
+        .iter()
+        .chain(s.tet10_points.iter().flatten())
+        .chain(s.tet10_inner_points.iter().flatten())
+    {
         out.extend(p.history.iter().flatten().map(|c| c.to_bits()));
         out.extend(p.s0_prev.iter().map(|c| c.to_bits()));
     }
@@ -885,6 +901,7 @@ fn confined_fluid_column_carries_the_hydrostatic_gradient() {
             brain(),
             Tet10Formulation::NodalPressure,
         ),
+        ("brain, composite", brain(), Tet10Formulation::Composite),
     ] {
         let config = SolverConfig {
             constraints: vec![

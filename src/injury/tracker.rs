@@ -389,7 +389,8 @@ pub struct InjuryTracker {
     hex_b0: Vec<[[f64; 3]; 8]>,
     tet_b0: Vec<[[f64; 3]; 4]>,
     /// Volume average of the reference gradients over the 4 Gauss points of each selected
-    /// tet10 (`Σ_g w_g ∇N_I(ξ_g) / V0`, 1/m), so `F = I + Σ_I u_I ⊗ b_I` is the element's
+    /// tet10 (`Σ_g w_g ∇N_I(ξ_g) / V0`, 1/m; with the composite formulation over its 8
+    /// sub-tetrahedra, `Σ_k V0_k B0_kI / V0`), so `F = I + Σ_I u_I ⊗ b_I` is the element's
     /// mean deformation gradient.
     tet10_b0: Vec<[[f64; 3]; 10]>,
     volume: Vec<f64>,
@@ -459,8 +460,22 @@ impl InjuryTracker {
             volume.push(model.tet_reference_volume()[t as usize]);
         }
         let mut tet10_b0 = Vec::with_capacity(tet10.len());
+        let composite = model.config().tet10 == crate::solver::Tet10Formulation::Composite;
         for &q in &tet10 {
             let x0: [[f64; 3]; 10] = mesh.tet10[q as usize].map(|n| mesh.nodes[n as usize]);
+            if composite {
+                // The composite element's own kinematics: the volume average over its
+                // linear sub-tetrahedra.
+                let c = crate::solver::tet10_composite::Reference::new(&x0).map_err(|_| {
+                    InjuryError::Mismatch {
+                        what: format!("element {}", q as usize + n_hex + n_tet),
+                        reason: "a composite sub-tetrahedron has a volume ≤ 0".into(),
+                    }
+                })?;
+                tet10_b0.push(c.mean_gradients());
+                volume.push(model.tet10_reference_volume()[q as usize]);
+                continue;
+            }
             let r =
                 crate::solver::tet10::Reference::new(&x0).map_err(|_| InjuryError::Mismatch {
                     what: format!("element {}", q as usize + n_hex + n_tet),

@@ -136,7 +136,7 @@ use super::error::{invalid, ElementKind, SolverError};
 use super::hex_modal::{self, HexReference};
 use super::kernel;
 use super::membrane::{Membranes, ShellFailure, ShellModel, ShellRecord};
-use super::{hex8, tet10, tet4};
+use super::{hex8, tet10, tet10_composite, tet4};
 use crate::material::tensor::{from_sym6, Sym6};
 use crate::material::{PointState, Solid, SolidMaterial, StepFactors};
 use crate::mesh::MidsideTie;
@@ -275,6 +275,12 @@ pub enum Tet10Formulation {
     /// continuous pressure smooths a compressible material's wave front (a 1-D front
     /// arrives 3.5 % late on 2 mm elements at ν = 0.3, tests/solver_tet10.rs).
     NodalPressure,
+    /// Composite P1-iso-P2 / P1 ([`super::tet10_composite`]): 8 linear sub-tetrahedra on
+    /// the 10 nodes with their own material states ([`SolverState::tet10_inner_points`]
+    /// for the 4 inner ones), the P1 nodal pressure of [`Self::NodalPressure`] and
+    /// row-sum lumped masses, so that a pressure gradient balances the lumped inertia
+    /// (no shear-governed lag under inertial loads).
+    Composite,
 }
 
 /// A node set whose selected velocity components are prescribed (m/s); zero velocity is a
@@ -546,6 +552,11 @@ pub struct SolverState {
     /// Material states of each quadratic tetrahedron, one per Gauss point.
     #[serde(default)]
     pub tet10_points: Vec<[PointState; 4]>,
+    /// Material states of the 4 inner sub-tetrahedra of each quadratic tetrahedron with
+    /// [`Tet10Formulation::Composite`] (its corner sub-tetrahedra use
+    /// [`Self::tet10_points`]); empty otherwise.
+    #[serde(default)]
+    pub tet10_inner_points: Vec<[PointState; 4]>,
     /// Membrane shells: thickness stretch λ3 = t/t0 at each integration point of the last
     /// force evaluation (a triangle's one point repeated), see [`super::membrane`].
     #[serde(default)]
@@ -705,6 +716,9 @@ pub struct Model {
     /// P2/P1 slots of the quadratic tetrahedra, one per (corner node, material): the slot
     /// of each element corner, the entries 4e + i of each slot (CSR) and W_s = Σ W_e,i.
     tet10_slot: Vec<[u32; 4]>,
+    /// Composite sub-tetrahedra of every quadratic tetrahedron
+    /// ([`Tet10Formulation::Composite`]; empty otherwise).
+    composite: Vec<tet10_composite::Reference>,
     slot10_ptr: Vec<u32>,
     slot10_entry: Vec<u32>,
     slot10_w0: Vec<f64>,
@@ -938,6 +952,7 @@ impl Model {
         let mut tet10_ref = Vec::with_capacity(mesh.tet10.len());
         let mut tet10_v0 = Vec::with_capacity(mesh.tet10.len());
         let mut tet10_mass = Vec::with_capacity(mesh.tet10.len());
+        let mut composite = Vec::new();
         for (e, conn) in mesh.tet10.iter().enumerate() {
             check_conn("tet10", e, conn, mesh.tet10_material[e])?;
             let x = gather(conn, &mesh.nodes);
@@ -951,7 +966,19 @@ impl Model {
             })?;
             let v = r.volume();
             let m = materials[mesh.tet10_material[e] as usize].density() * v;
-            let me = tet10::mass_fractions(&x).map(|f| f * m);
+            let me = if config.tet10 == Tet10Formulation::Composite {
+                let c = tet10_composite::Reference::new(&x).map_err(|k| {
+                    invalid(
+                        format!("tet10 {e}"),
+                        format!("composite sub-tetrahedron {k} has a volume ≤ 0"),
+                    )
+                })?;
+                let f = c.mass_fractions();
+                composite.push(c);
+                f.map(|f| f * m)
+            } else {
+                tet10::mass_fractions(&x).map(|f| f * m)
+            };
             for (&n, &mi) in conn.iter().zip(&me) {
                 mass[n as usize] += mi;
             }
@@ -1115,7 +1142,10 @@ impl Model {
             while i < corners10.len() && corners10[i].0 == n && corners10[i].1 == m {
                 let entry = corners10[i].2 as usize;
                 slot10_entry.push(entry as u32);
-                w0 += tet10_ref[entry / 4].corner_weights()[entry % 4];
+                w0 += match composite.get(entry / 4) {
+                    Some(c) => c.corner_weights()[entry % 4],
+                    None => tet10_ref[entry / 4].corner_weights()[entry % 4],
+                };
                 tet10_slot[entry / 4][entry % 4] = s;
                 i += 1;
             }
@@ -1212,6 +1242,7 @@ impl Model {
             tet10_len0: Vec::new(),
             bound_moduli,
             tet10_slot,
+            composite,
             slot10_ptr,
             slot10_entry,
             slot10_w0,
@@ -1593,6 +1624,11 @@ impl Model {
     /// λ̂ the eigenvalue bound of [`tet10::eigenvalue_bound`] (0 for an inverted element).
     fn tet10_natural_step(&self, e: usize, u: &[[f64; 3]]) -> f64 {
         let ue = gather(&self.mesh.tet10[e], u);
+        if let Some(c) = self.composite.get(e) {
+            let x0 = gather(&self.mesh.tet10[e], &self.mesh.nodes);
+            let m = self.mesh.tet10_material[e] as usize;
+            return c.characteristic_length(&x0, &ue) / self.wave_speed[m];
+        }
         let Some((b, vg)) = tet10::current_gradients(&self.tet10_ref[e], &ue) else {
             return 0.0;
         };
@@ -1658,6 +1694,7 @@ impl Model {
             hex_points: vec![PointState::default(); self.mesh.hex.len()],
             tet_points: vec![PointState::default(); self.mesh.tet.len()],
             tet10_points: vec![[PointState::default(); 4]; self.mesh.tet10.len()],
+            tet10_inner_points: vec![[PointState::default(); 4]; self.composite.len()],
             shell_thickness_stretch: vec![[1.0; 4]; self.shells.len()],
             energies: Energies::default(),
             impactor: self.config.impactor.as_ref().map(|i| i.initial_state()),
@@ -1709,6 +1746,7 @@ impl Model {
             && state.hex_points.len() == self.mesh.hex.len()
             && state.tet_points.len() == self.mesh.tet.len()
             && state.tet10_points.len() == self.mesh.tet10.len()
+            && state.tet10_inner_points.len() == self.composite.len()
             && scratch.elem.len()
                 == self.mesh.hex.len() + self.mesh.tet.len() + self.mesh.tet10.len()
             && scratch.internal.len() == nn
@@ -2059,6 +2097,39 @@ impl Model {
         )
     }
 
+    /// Composite quadratic tetrahedron `e` ([`tet10_composite::element_forces`]) with its
+    /// corner volume ratios `corner_j`; bulk viscosity per sub-tetrahedron with the
+    /// element's reference length.
+    #[allow(clippy::too_many_arguments)]
+    fn composite_element(
+        &self,
+        e: usize,
+        u: &[[f64; 3]],
+        v: &[[f64; 3]],
+        corner_j: &[f64; 4],
+        corner: &mut [PointState; 4],
+        inner: &mut [PointState; 4],
+        out: &mut [[f64; 3]],
+    ) -> tet10::ElementEval {
+        let conn = &self.mesh.tet10[e];
+        let (ue, ve) = (gather(conn, u), gather(conn, v));
+        let m = self.mesh.tet10_material[e] as usize;
+        let len = self.tet10_len0[e];
+        tet10_composite::element_forces(
+            &self.composite[e],
+            &gather(conn, &self.mesh.nodes),
+            &ue,
+            &ve,
+            &self.materials[m],
+            &self.step_factors[m],
+            corner,
+            inner,
+            corner_j,
+            |rate, vol| self.bulk_pressure_rate(rate, m, len, vol),
+            out,
+        )
+    }
+
     /// Slaves of the mid-side ties: u_m = (u_a + u_b)/2, v_m = (v_a + v_b)/2.
     fn apply_ties(&self, state: &mut SolverState) {
         for t in &self.mesh.ties {
@@ -2270,7 +2341,7 @@ impl Model {
             &mut state.shell_thickness_stretch,
             &mut scratch.shell,
         );
-        let nodal = self.config.tet10 == Tet10Formulation::NodalPressure;
+        let nodal = self.config.tet10 != Tet10Formulation::ElementPressure;
         if nodal {
             scratch
                 .tet10_corner
@@ -2279,8 +2350,16 @@ impl Model {
                 .for_each(|(c, vc)| {
                     for (k, vol) in vc.iter_mut().enumerate() {
                         let e = c * CHUNK + k;
-                        let ue = gather(&self.mesh.tet10[e], u);
-                        *vol = tet10::corner_volumes(&self.tet10_ref[e], &ue);
+                        let conn = &self.mesh.tet10[e];
+                        let ue = gather(conn, u);
+                        *vol = match self.composite.get(e) {
+                            Some(r) => tet10_composite::corner_volumes(
+                                r,
+                                &gather(conn, &self.mesh.nodes),
+                                &ue,
+                            ),
+                            None => tet10::corner_volumes(&self.tet10_ref[e], &ue),
+                        };
                     }
                 });
             let cv = &scratch.tet10_corner[..];
@@ -2301,26 +2380,51 @@ impl Model {
                 });
         }
         let sj = &scratch.slot10_ratio[..];
-        tet10_force
-            .par_chunks_mut(10 * CHUNK)
-            .zip(state.tet10_points.par_chunks_mut(CHUNK))
-            .zip(tet10_fail.par_chunks_mut(CHUNK))
-            .enumerate()
-            .for_each(|(c, ((fc, pc), flc))| {
-                for (k, p) in pc.iter_mut().enumerate() {
-                    let e = c * CHUNK + k;
-                    let corner_j = nodal.then(|| self.tet10_slot[e].map(|s| sj[s as usize]));
-                    let ev = self.tet10_element(
-                        e,
-                        u,
-                        v,
-                        corner_j.as_ref(),
-                        p,
-                        &mut fc[10 * k..10 * k + 10],
-                    );
-                    mark(&mut flc[k], ev.jacobian, ev.finite, ev.stress, ev.bulk);
-                }
-            });
+        if !self.composite.is_empty() {
+            tet10_force
+                .par_chunks_mut(10 * CHUNK)
+                .zip(state.tet10_points.par_chunks_mut(CHUNK))
+                .zip(state.tet10_inner_points.par_chunks_mut(CHUNK))
+                .zip(tet10_fail.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, (((fc, pc), ic), flc))| {
+                    for (k, (p, q)) in pc.iter_mut().zip(ic.iter_mut()).enumerate() {
+                        let e = c * CHUNK + k;
+                        let corner_j = self.tet10_slot[e].map(|s| sj[s as usize]);
+                        let ev = self.composite_element(
+                            e,
+                            u,
+                            v,
+                            &corner_j,
+                            p,
+                            q,
+                            &mut fc[10 * k..10 * k + 10],
+                        );
+                        mark(&mut flc[k], ev.jacobian, ev.finite, ev.stress, ev.bulk);
+                    }
+                });
+        } else {
+            tet10_force
+                .par_chunks_mut(10 * CHUNK)
+                .zip(state.tet10_points.par_chunks_mut(CHUNK))
+                .zip(tet10_fail.par_chunks_mut(CHUNK))
+                .enumerate()
+                .for_each(|(c, ((fc, pc), flc))| {
+                    for (k, p) in pc.iter_mut().enumerate() {
+                        let e = c * CHUNK + k;
+                        let corner_j = nodal.then(|| self.tet10_slot[e].map(|s| sj[s as usize]));
+                        let ev = self.tet10_element(
+                            e,
+                            u,
+                            v,
+                            corner_j.as_ref(),
+                            p,
+                            &mut fc[10 * k..10 * k + 10],
+                        );
+                        mark(&mut flc[k], ev.jacobian, ev.finite, ev.stress, ev.bulk);
+                    }
+                });
+        }
         let ef = &scratch.elem_force[..];
         scratch
             .internal

@@ -123,6 +123,10 @@ impl SolverInput {
         let mut state = model.initial_state();
         state.hex_points = hp;
         state.tet_points = tp;
+        if !state.tet10_inner_points.is_empty() {
+            // Composite tet10: the inner sub-tetrahedra take the element's axes too.
+            state.tet10_inner_points = qp.clone();
+        }
         state.tet10_points = qp;
         Ok((model, state))
     }

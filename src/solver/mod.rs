@@ -51,6 +51,7 @@ mod kernel;
 pub mod loads;
 pub mod membrane;
 pub mod tet10;
+pub mod tet10_composite;
 pub mod tet4;
 
 pub use contact::{impact_site, ImpactSite, Impactor, ImpactorFace, ImpactorState, PadLaw};

@@ -1,0 +1,410 @@
+//! Composite ten-node tetrahedron (P1-iso-P2 displacement, P1 nodal pressure): the
+//! quadratic tetrahedron's 10 nodes split into 8 linear sub-tetrahedra, with a linear
+//! volume ratio over the parent element continuous between elements of one material.
+//! [`crate::solver::Tet10Formulation::Composite`].
+//!
+//! **Why.** A P2 displacement field with a positive lumped mass cannot balance an inertial
+//! load by pressure alone: the load a pressure gradient balances is the consistent one
+//! (−m/20 per corner, m/5 per mid-edge node for a uniform acceleration), the lumped inertia
+//! is positive everywhere, so part of it is carried by the shear stiffness, slowly in
+//! near-incompressible tissue ([`super::tet10`] module doc, "Limit under inertial loads").
+//! On the piecewise-linear field of the sub-tetrahedra the row-sum lumped mass *is* the
+//! consistent load (∫ N_I dV = V_k/4 on each sub-tetrahedron), and a pressure p linear
+//! over the parent gives the nodal forces ∫ p ∇N_I dV = −∫ N_I ∇p dV + boundary terms =
+//! −(m_I/ρ) ∇p + boundary terms: the hydrostatic state ∇p = −ρ a balances the lumped
+//! inertia exactly, as in linear tetrahedra and hexahedra.
+//!
+//! **Sub-tetrahedra.** Node order as [`super::tet10`] (corners 0–3, mid-edge node 4 + i on
+//! edge [`super::tet10::TET10_EDGES`]`[i]`). Four corner sub-tetrahedra, one per corner
+//! with its three mid-edge nodes (half-size copies of the parent, same orientation), and
+//! the inner octahedron of the six mid-edge nodes split into four around its shortest
+//! diagonal (one of (4, 9), (5, 7), (6, 8)), each oriented to positive volume. Each
+//! sub-tetrahedron k is a constant-strain element with reference gradients B0_kI (1/m) and
+//! volume V0_k (m³), and its own material point state.
+//!
+//! **Pressure (P1 over the parent).** With L_k the parent's barycentric coordinates at the
+//! centroid of sub-tetrahedron k (the mean of its nodes' parametric coordinates), the
+//! corner volume shares are v_i = Σ_k L_ki v_k (current) and W_i = Σ_k L_ki V0_k
+//! (reference), and the solver averages them per (corner node, material) into J_s =
+//! Σ v_i / Σ W_i, exactly as for the P2/P1 element. Sub-tetrahedron k is evaluated at the
+//! F-bar gradient F̄_k = (J̄_k/J_k)^{1/3} F_k, J̄_k = Σ_i L_ki J_s(i), and its nodal forces
+//! are f_I = [V0_k J̄_k s̄_k + v_k (p̄_k − q_k) I] b_kI, b_kI = ∂v_k/∂x_I / v_k (current
+//! gradients), s̄ and p̄ the deviator and mean of the Cauchy stress at F̄ and q the
+//! bulk-viscous pressure of the sub-tetrahedron (on its own volume rate). At small strain
+//! this is the variation of Σ_k V0_k Ψ_iso(F_k) + Σ_s W_s U(J_s) (as for P2/P1), and the
+//! P1-iso-P2 / P1 pair is the inf–sup stable Bercovier–Pironneau element: no locking, no
+//! spurious pressure modes.
+//!
+//! **Mass and step.** Row-sum lumping over the sub-tetrahedra, ρ V0_k / 4 to each of
+//! their nodes (corners get m/32; mid-edge nodes m/16 from the corner sub-tetrahedra plus
+//! their share of the inner ones). The element's stable step is the smallest of its
+//! sub-tetrahedra's tet4 steps L_k / c (L_k the smallest altitude): the nodal pressure's
+//! volumetric stiffness is bounded by the sub-tetrahedra's own (Cauchy–Schwarz, as for
+//! P2/P1), so the sub-tetrahedra's tet4 bound holds.
+
+use nalgebra::Matrix3;
+
+use super::tet4;
+use crate::material::tensor::{from_sym6, to_sym6};
+use crate::material::{PointState, SolidMaterial, StepFactors};
+
+/// Parametric (barycentric) coordinates of the 10 nodes: corners e_i, mid-edge nodes
+/// ½ (e_a + e_b) for the edges of [`super::tet10::TET10_EDGES`].
+fn node_barycentric(i: usize) -> [f64; 4] {
+    let mut l = [0.0; 4];
+    if i < 4 {
+        l[i] = 1.0;
+    } else {
+        let [a, b] = super::tet10::TET10_EDGES[i - 4];
+        l[a] += 0.5;
+        l[b] += 0.5;
+    }
+    l
+}
+
+/// Corner sub-tetrahedra (local nodes): corner i with its three mid-edge nodes, in the
+/// parent's vertex order (positive volume).
+const CORNER_SUBS: [[u8; 4]; 4] = [[0, 4, 6, 7], [4, 1, 5, 8], [6, 5, 2, 9], [7, 8, 9, 3]];
+
+/// The octahedron's diagonals (opposite mid-edge nodes) and, for each, its other four
+/// vertices in cyclic order around it.
+const DIAGONALS: [([u8; 2], [u8; 4]); 3] = [
+    ([4, 9], [5, 6, 7, 8]),
+    ([5, 7], [4, 6, 9, 8]),
+    ([6, 8], [4, 5, 9, 7]),
+];
+
+/// Reference data of one composite element (module doc).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Reference {
+    /// Local nodes (0..10) of the 8 sub-tetrahedra, positive volume.
+    pub sub: [[u8; 4]; 8],
+    /// Reference gradients B0_kI (1/m) of sub-tetrahedron k's nodes.
+    pub b0: [[[f64; 3]; 4]; 8],
+    /// Reference volumes V0_k (m³).
+    pub v0: [f64; 8],
+    /// Parent barycentric coordinates L_k at each sub-tetrahedron's centroid.
+    pub lc: [[f64; 4]; 8],
+}
+
+impl Reference {
+    /// The reference data of the element with nodes `x` (m); `Err(k)` names the first
+    /// sub-tetrahedron with a volume ≤ 0 or not finite.
+    pub fn new(x: &[[f64; 3]; 10]) -> Result<Self, usize> {
+        let len2 = |a: u8, b: u8| -> f64 {
+            (0..3)
+                .map(|c| (x[a as usize][c] - x[b as usize][c]).powi(2))
+                .sum()
+        };
+        let (diag, ring) = DIAGONALS
+            .iter()
+            .min_by(|p, q| len2(p.0[0], p.0[1]).total_cmp(&len2(q.0[0], q.0[1])))
+            .copied()
+            .expect("three diagonals");
+        let mut sub = [[0u8; 4]; 8];
+        sub[..4].copy_from_slice(&CORNER_SUBS);
+        for k in 0..4 {
+            sub[4 + k] = [diag[0], diag[1], ring[k], ring[(k + 1) % 4]];
+        }
+        let mut b0 = [[[0.0; 3]; 4]; 8];
+        let mut v0 = [0.0; 8];
+        let mut lc = [[0.0; 4]; 8];
+        for k in 0..8 {
+            let mut xs: [[f64; 3]; 4] = sub[k].map(|i| x[i as usize]);
+            let (_, mut vol) = tet4::volume_derivatives(&xs);
+            if vol < 0.0 && k >= 4 {
+                // Orientation of an inner sub-tetrahedron: swap its last two nodes.
+                sub[k].swap(2, 3);
+                xs = sub[k].map(|i| x[i as usize]);
+                vol = tet4::volume_derivatives(&xs).1;
+            }
+            if !(vol > 0.0 && vol.is_finite()) {
+                return Err(k);
+            }
+            let (d, _) = tet4::volume_derivatives(&xs);
+            b0[k] = d.map(|g| g.map(|c| c / vol));
+            v0[k] = vol;
+            for &i in &sub[k] {
+                let l = node_barycentric(i as usize);
+                for c in 0..4 {
+                    lc[k][c] += 0.25 * l[c];
+                }
+            }
+        }
+        Ok(Self { sub, b0, v0, lc })
+    }
+
+    /// Reference volume Σ_k V0_k (m³).
+    pub fn volume(&self) -> f64 {
+        self.v0.iter().sum()
+    }
+
+    /// Row-sum lumped mass fractions of the 10 nodes (Σ = 1): Σ_k V0_k/4 over the
+    /// sub-tetrahedra containing the node, over the volume.
+    pub fn mass_fractions(&self) -> [f64; 10] {
+        let mut m = [0.0; 10];
+        for (s, &v) in self.sub.iter().zip(&self.v0) {
+            for &i in s {
+                m[i as usize] += 0.25 * v;
+            }
+        }
+        let total = self.volume();
+        m.map(|x| x / total)
+    }
+
+    /// Reference corner volume shares W_i = Σ_k L_ki V0_k (m³).
+    pub fn corner_weights(&self) -> [f64; 4] {
+        std::array::from_fn(|i| (0..8).map(|k| self.lc[k][i] * self.v0[k]).sum())
+    }
+
+    /// Volume-averaged reference gradients b_I = Σ_k V0_k B0_kI / V0 (1/m) of the 10
+    /// nodes: F = I + Σ_I u_I ⊗ b_I is the element's mean deformation gradient.
+    pub fn mean_gradients(&self) -> [[f64; 3]; 10] {
+        let v0 = self.volume();
+        let mut b = [[0.0; 3]; 10];
+        for ((s, g), &v) in self.sub.iter().zip(&self.b0).zip(&self.v0) {
+            for (&i, gi) in s.iter().zip(g) {
+                for c in 0..3 {
+                    b[i as usize][c] += v * gi[c] / v0;
+                }
+            }
+        }
+        b
+    }
+
+    /// Smallest altitude (m) of the sub-tetrahedra at displacements `ue` (m) from
+    /// reference nodes `x0` (m); 0 when one is inverted.
+    pub fn characteristic_length(&self, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> f64 {
+        let mut l = f64::INFINITY;
+        for s in &self.sub {
+            let xs = s.map(|i| {
+                let i = i as usize;
+                [0, 1, 2].map(|c| x0[i][c] + ue[i][c])
+            });
+            let (_, v) = tet4::volume_derivatives(&xs);
+            if !(v > 0.0) {
+                return 0.0;
+            }
+            l = l.min(tet4::characteristic_length(&xs, v));
+        }
+        l
+    }
+}
+
+/// Current corner volume shares v_i = Σ_k L_ki v_k (m³), v_k the current volume of
+/// sub-tetrahedron k, from reference nodes `x0` and displacements `ue` (m).
+pub fn corner_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> [f64; 4] {
+    let mut out = [0.0; 4];
+    for (s, lc) in r.sub.iter().zip(&r.lc) {
+        let xs = s.map(|i| {
+            let i = i as usize;
+            [0, 1, 2].map(|c| x0[i][c] + ue[i][c])
+        });
+        let v = tet4::volume_derivatives(&xs).1;
+        for (o, l) in out.iter_mut().zip(lc) {
+            *o += l * v;
+        }
+    }
+    out
+}
+
+/// Nodal forces (N, into `out`, 10 blocks) of one composite element (module doc) from its
+/// reference data `r`, reference nodes `x0` (m), nodal displacements `ue` (m) and
+/// velocities `ve` (m/s), the material `mat` with its step factors, the 8 point states
+/// (`corner` for sub-tetrahedra 0–3, `inner` for 4–7) and the corner volume ratios
+/// `corner_j` of its slots; `bulk(ε̇_v, V)` gives the bulk-viscous pressure q (Pa) and
+/// dissipation (J) of a sub-tetrahedron with volume rate ε̇_v (1/s) and volume V (m³). An
+/// inverted element (some J_k or J̄_k ≤ 0) gets zero forces and leaves its states
+/// untouched.
+#[allow(clippy::too_many_arguments)]
+pub fn element_forces<M, B>(
+    r: &Reference,
+    x0: &[[f64; 3]; 10],
+    ue: &[[f64; 3]; 10],
+    ve: &[[f64; 3]; 10],
+    mat: &M,
+    step: &StepFactors,
+    corner: &mut [PointState; 4],
+    inner: &mut [PointState; 4],
+    corner_j: &[f64; 4],
+    bulk: B,
+    out: &mut [[f64; 3]],
+) -> super::tet10::ElementEval
+where
+    M: SolidMaterial,
+    B: Fn(f64, f64) -> (f64, f64),
+{
+    // Kinematics of every sub-tetrahedron first, so that an inverted element leaves its
+    // states untouched.
+    let mut d = [[[0.0; 3]; 4]; 8];
+    let mut vol = [0.0; 8];
+    let mut jk = [0.0; 8];
+    let mut jb = [0.0; 8];
+    let mut jm = f64::INFINITY;
+    for k in 0..8 {
+        let xs = r.sub[k].map(|i| {
+            let i = i as usize;
+            [0, 1, 2].map(|c| x0[i][c] + ue[i][c])
+        });
+        let (dk, v) = tet4::volume_derivatives(&xs);
+        d[k] = dk;
+        vol[k] = v;
+        jk[k] = v / r.v0[k];
+        let l = &r.lc[k];
+        jb[k] = l[0] * corner_j[0] + l[1] * corner_j[1] + l[2] * corner_j[2] + l[3] * corner_j[3];
+        jm = jm.min(jk[k]).min(jb[k]);
+    }
+    out[..10].fill([0.0; 3]);
+    if jm.is_nan() || jm <= 0.0 {
+        return super::tet10::ElementEval {
+            jacobian: jm,
+            finite: true,
+            stress: [0.0; 6],
+            bulk: 0.0,
+        };
+    }
+    let mut avg = Matrix3::<f64>::zeros();
+    let mut diss = 0.0;
+    let mut total = 0.0;
+    for k in 0..8 {
+        let s = &r.sub[k];
+        let us: [[f64; 3]; 4] = s.map(|i| ue[i as usize]);
+        let vs: [[f64; 3]; 4] = s.map(|i| ve[i as usize]);
+        let g = super::kernel::outer_sum_nodes(&us, &r.b0[k]);
+        let f = Matrix3::new(
+            g[0][0] + 1.0,
+            g[0][1],
+            g[0][2],
+            g[1][0],
+            g[1][1] + 1.0,
+            g[1][2],
+            g[2][0],
+            g[2][1],
+            g[2][2] + 1.0,
+        );
+        let inv = 1.0 / vol[k];
+        let lv = super::kernel::outer_sum_nodes(&vs, &d[k]);
+        let l = super::kernel::velocity_gradient(&lv, inv);
+        let rate = l.trace();
+        let fbar = f * super::kernel::cbrt(jb[k] / jk[k]);
+        let point = if k < 4 {
+            &mut corner[k]
+        } else {
+            &mut inner[k - 4]
+        };
+        let s6 = mat.cauchy_stress_sym6(&fbar, &l, step, point);
+        let sig = from_sym6(&s6);
+        let (q, dq) = bulk(rate, vol[k]);
+        diss += dq;
+        avg += sig * vol[k];
+        total += vol[k];
+        let p = sig.trace() / 3.0;
+        let dev = sig - Matrix3::identity() * p;
+        // Forces through b = d / v: [V0 J̄ s̄ + v (p − q) I] b = (J̄/J) s̄ d + (p − q) d.
+        let st = dev * (jb[k] / jk[k]) + Matrix3::identity() * (p - q);
+        for (a, &i) in s.iter().enumerate() {
+            let dd = d[k][a];
+            let o = &mut out[i as usize];
+            for rr in 0..3 {
+                o[rr] += st[(rr, 0)] * dd[0] + st[(rr, 1)] * dd[1] + st[(rr, 2)] * dd[2];
+            }
+        }
+    }
+    let finite = out[..10]
+        .iter()
+        .all(|v| v[0].is_finite() && v[1].is_finite() && v[2].is_finite());
+    super::tet10::ElementEval {
+        jacobian: jm,
+        finite,
+        stress: to_sym6(&(avg / total)),
+        bulk: diss,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn straight(c: [[f64; 3]; 4]) -> [[f64; 3]; 10] {
+        let mut x = [[0.0; 3]; 10];
+        x[..4].copy_from_slice(&c);
+        for (k, e) in super::super::tet10::TET10_EDGES.iter().enumerate() {
+            x[4 + k] = std::array::from_fn(|i| 0.5 * (c[e[0]][i] + c[e[1]][i]));
+        }
+        x
+    }
+
+    fn shape() -> [[f64; 3]; 10] {
+        straight([
+            [0.1, 0.2, -0.1],
+            [1.3, 0.1, 0.2],
+            [0.2, 1.1, 0.05],
+            [0.3, 0.4, 0.9],
+        ])
+    }
+
+    /// The sub-tetrahedra tile the parent: positive, summing to its volume, corner ones
+    /// an eighth each; corners get m/32; the corner weights sum to V.
+    #[test]
+    fn sub_tetrahedra_tile_the_parent() {
+        let x = shape();
+        let r = Reference::new(&x).unwrap();
+        let c: [[f64; 3]; 4] = std::array::from_fn(|i| x[i]);
+        let v = tet4::volume_derivatives(&c).1;
+        assert!((r.volume() - v).abs() < 1e-14 * v);
+        for k in 0..4 {
+            assert!((r.v0[k] - v / 8.0).abs() < 1e-14 * v);
+        }
+        for k in 4..8 {
+            assert!(r.v0[k] > 0.0);
+        }
+        let m = r.mass_fractions();
+        assert!((m.iter().sum::<f64>() - 1.0).abs() < 1e-14);
+        for mi in &m[..4] {
+            assert!((mi - 1.0 / 32.0).abs() < 1e-14, "{m:?}");
+        }
+        let w = r.corner_weights();
+        assert!((w.iter().sum::<f64>() - v).abs() < 1e-14 * v);
+        // Every sub-tetrahedron's centroid from its coordinates L_k matches the geometry.
+        for k in 0..8 {
+            let xc: [f64; 3] = std::array::from_fn(|d| {
+                r.sub[k].iter().map(|&i| x[i as usize][d]).sum::<f64>() / 4.0
+            });
+            let xl: [f64; 3] = std::array::from_fn(|d| (0..4).map(|i| r.lc[k][i] * c[i][d]).sum());
+            for d in 0..3 {
+                assert!((xc[d] - xl[d]).abs() < 1e-14);
+            }
+        }
+    }
+
+    /// The mean gradients reproduce a linear field's gradient and sum to zero.
+    #[test]
+    fn mean_gradients_reproduce_a_linear_field() {
+        let x = shape();
+        let r = Reference::new(&x).unwrap();
+        let b = r.mean_gradients();
+        let a = [[0.1, -0.2, 0.3], [0.05, 0.4, -0.1], [0.2, 0.0, -0.3]];
+        for rr in 0..3 {
+            for c in 0..3 {
+                let g: f64 = (0..10)
+                    .map(|i| (0..3).map(|k| a[rr][k] * x[i][k]).sum::<f64>() * b[i][c])
+                    .sum();
+                assert!((g - a[rr][c]).abs() < 1e-12, "{g} vs {}", a[rr][c]);
+            }
+        }
+    }
+
+    /// Under a uniform dilatation the corner volumes are J W_i.
+    #[test]
+    fn corner_volumes_of_a_uniform_dilatation() {
+        let x = shape();
+        let r = Reference::new(&x).unwrap();
+        let eps = 0.02;
+        let ue = x.map(|p| p.map(|c| eps * c));
+        let v = corner_volumes(&r, &x, &ue);
+        let j = (1.0 + eps).powi(3);
+        for (vi, wi) in v.iter().zip(r.corner_weights()) {
+            assert!((vi - j * wi).abs() < 1e-13 * r.volume(), "{v:?}");
+        }
+    }
+}
