@@ -393,6 +393,25 @@ fn linear_brain_pressure_gradient_is_rho_a_l() {
     );
 }
 
+/// The same with every element quadratic (the default composite tet10): the pressure
+/// gradient follows the push as on the linear mesh (the P2/P0 element read two thirds of
+/// it here, its lumped inertia partly carried by the shear stiffness:
+/// tests/solver_fluid_sphere.rs); its momentum is the impulse.
+#[test]
+fn quadratic_brain_pressure_gradient_is_rho_a_l() {
+    let dir = tempfile::tempdir().unwrap();
+    let (s, ratio) = accelerated_brain(&["all"], dir.path());
+    for (t, r) in &ratio {
+        assert!((r - 1.0).abs() < 0.12, "t = {t:e}: Δp / ρaL = {r}");
+    }
+    let j = impulse_to(s.time);
+    assert!(
+        (s.momentum[1] + j).abs() < 5e-3 * j,
+        "{:?} vs {j}",
+        s.momentum
+    );
+}
+
 /// A 2 MN push on a 5 mm patch inverts a quadratic scalp element within microseconds: the
 /// run stops cleanly and names the element's structure, looked up in solver order (only
 /// the scalp is quadratic, so its tet10 index is not its mesher index).

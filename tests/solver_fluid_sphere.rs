@@ -11,9 +11,9 @@
 //! volume-weighted least squares p = p̄ + g · (x − x̄). The fit's gradient must be
 //! −ρ a ŷ within 5 % of ρ a (validation.md), for voxel hexahedra (hex8, 4 mm),
 //! nodal-pressure tetrahedra (tet4, 4 mm) and quadratic tetrahedra (tet10 at 5 mm, every
-//! element quadratic, both volumetric formulations), each from the mesher and
-//! `from_mesh`. The history of the instantaneous fit is printed (`--nocapture`): linear
-//! elements follow the ramp, quadratic ones lag and ring ([`headmodel::solver::tet10`]
+//! element quadratic, each formulation), each from the mesher and `from_mesh`. The
+//! history of the instantaneous fit is printed (`--nocapture`): linear elements and the
+//! composite tet10 follow the ramp, the P2 ones lag and ring ([`headmodel::solver::tet10`]
 //! module doc, "Limit under inertial loads").
 
 use headmodel::anatomy::StructureTable;
@@ -277,15 +277,30 @@ fn tet4_sphere_carries_rho_a() {
     }
 }
 
-/// Quadratic tetrahedra, both volumetric formulations. Settled, both carry ρ a; the
-/// nodal pressure (P2/P1) with about a tenth of the element-pressure (P2/P0) scatter.
-/// During and after the ramp both lag and ring (printed history): the HRZ lumped
-/// inertia m_I a is not a load that a pressure field balances (the consistent load of a
-/// uniform body force is −1/20 per corner and 1/5 per mid-edge node of the element's
-/// weight, the HRZ one 1/36 and 4/27), so about a third of it goes through the shear
-/// stiffness, whose time scale is h / sqrt(G/ρ) (ms for brain tissue).
+/// Quadratic tetrahedra, the default composite formulation: like the linear elements it
+/// follows the ramp from 0.2 ms on, and the linear hydrostatic field is reproduced
+/// exactly (no scatter).
 #[test]
-fn tet10_sphere_carries_rho_a() {
+fn tet10_composite_sphere_carries_rho_a() {
+    let f = accelerated_sphere(MeshMethod::Tet, 5e-3, true, Tet10Formulation::Composite);
+    check("tet10 composite", &f);
+    assert!(f.residual < 0.005, "{f:?}");
+    for &(t, r) in &f.history {
+        if t > 0.2e-3 {
+            assert!((r + 1.0).abs() < 0.05, "t = {t:e}: {r}");
+        }
+    }
+}
+
+/// The P2 quadratic tetrahedra (P2/P0 and P2/P1). Settled, both carry ρ a, the nodal
+/// pressure (P2/P1) with about a tenth of the element-pressure (P2/P0) scatter. During
+/// and after the ramp both lag and ring (printed history: about 0.6 of ρ a(t) at 0.1 ms):
+/// the HRZ lumped inertia m_I a is not a load that a pressure field balances (the
+/// consistent load of a uniform body force is −1/20 per corner and 1/5 per mid-edge node
+/// of the element's weight, the HRZ one 1/36 and 4/27), so about a third of it goes
+/// through the shear stiffness, whose time scale is h / sqrt(G/ρ) (ms for brain tissue).
+#[test]
+fn tet10_p2_spheres_settle_to_rho_a() {
     let p0 = accelerated_sphere(
         MeshMethod::Tet,
         5e-3,
@@ -296,6 +311,4 @@ fn tet10_sphere_carries_rho_a() {
     let p1 = accelerated_sphere(MeshMethod::Tet, 5e-3, true, Tet10Formulation::NodalPressure);
     check("tet10 P2/P1", &p1);
     assert!(p1.residual < 0.3 * p0.residual, "{p0:?} {p1:?}");
-    let c = accelerated_sphere(MeshMethod::Tet, 5e-3, true, Tet10Formulation::Composite);
-    check("tet10 composite", &c);
 }

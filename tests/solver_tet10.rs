@@ -382,6 +382,12 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
         100.0 * c_rms,
         100.0 * c_crms
     );
+    assert!(
+        (c / ur - 1.0).abs() < 0.03,
+        "tet10 composite {c} vs exact {ur}"
+    );
+    assert!((c_avg - 1.0).abs() < 0.05, "tet10 composite mean {c_avg}");
+    assert!(c_crms < 0.05, "tet10 composite cell averages {c_crms}");
     let fine_nodes = annulus(8, 16);
     let tets = block::tetrahedra([8, 16, 1]);
     let f4 = tet_pressure(&fine_nodes, &tets, &[]);

@@ -78,7 +78,7 @@ use crate::solver::{
 pub const COMM_TOLERANCE_STEPS: f64 = 1e-3;
 
 /// Snapshot format version (bump when [`Snapshot`] changes).
-pub const SNAPSHOT_VERSION: u32 = 3;
+pub const SNAPSHOT_VERSION: u32 = 4;
 
 const SNAPSHOT_MAGIC: &[u8; 8] = b"HMFMUST\0";
 

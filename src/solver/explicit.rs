@@ -88,9 +88,14 @@
 //! result is bit-identical for any number of threads; run inside `ThreadPool::install` to
 //! choose the pool. No allocation happens in [`Model::step`].
 //!
-//! **Quadratic tetrahedra and mid-side ties** ([`Mesh::tet10`], [`super::tet10`] for the
-//! element: P2/P0 mixed F-bar with 4 Gauss points, HRZ lumped mass, an element eigenvalue
-//! bound for the stable step). With [`Tet10Formulation::NodalPressure`] (P2/P1) the volume
+//! **Quadratic tetrahedra and mid-side ties** ([`Mesh::tet10`]). Three formulations
+//! ([`SolverConfig::tet10`]): the default [`Tet10Formulation::Composite`]
+//! ([`super::tet10_composite`]: 8 linear sub-tetrahedra with their own material states,
+//! row-sum lumped mass, the P1 nodal pressure below, each sub-tetrahedron's tet4 step),
+//! and the P2 elements of [`super::tet10`] (P2/P0 mixed F-bar with 4 Gauss points, HRZ
+//! lumped mass, an element eigenvalue bound for the stable step), whose HRZ inertia lags
+//! under acceleration in near-incompressible tissue. With
+//! [`Tet10Formulation::NodalPressure`] (P2/P1), and in the composite element, the volume
 //! ratio is a continuous linear field instead: every (corner node, material) pair of the
 //! quadratic elements is a slot with J_s = Σ_e v_e,i / Σ_e W_e,i, the current and
 //! reference corner volume shares of its elements ([`tet10::corner_volumes`],
@@ -103,11 +108,15 @@
 //! material keeps its own slots). Its stable-step bound uses the fully integrated
 //! volumetric stiffness ([`tet10::eigenvalue_bound`] with `nodal`), which bounds the
 //! assembled nodal one (by Cauchy–Schwarz, (Σ_e δv_e,i)² / Σ_e W_e,i ≤ Σ_e δv_e,i² / W_e,i
-//! and δv_e,i² / W_e,i ≤ Σ_g w_g L_i δJ_g²). Their forces go to their own blocks of the element force
-//! buffer (after the shells), their material states are [`SolverState::tet10_points`] (4 per
-//! element), their stresses [`Scratch::tet10_stress`]; mass scaling ([`Model::tet10_added_mass`],
-//! counted with the tetrahedra in [`MassScalingReport::scaled_tet`]) and bulk viscosity
-//! (q on the element volume rate V̇/V, length c Δt_e) apply as to the other elements.
+//! and δv_e,i² / W_e,i ≤ Σ_g w_g L_i δJ_g²); the composite element uses its sub-tetrahedra
+//! centroids and volumes for the Gauss points and weights. Their forces go to their own
+//! blocks of the element force buffer (after the shells), their material states are
+//! [`SolverState::tet10_points`] (4 per element; the composite element's inner
+//! sub-tetrahedra [`SolverState::tet10_inner_points`]), their stresses
+//! [`Scratch::tet10_stress`]; mass scaling ([`Model::tet10_added_mass`], counted with the
+//! tetrahedra in [`MassScalingReport::scaled_tet`], lumped by the element's own mass
+//! fractions) and bulk viscosity (q on the element volume rate V̇/V, length c Δt_e; per
+//! sub-tetrahedron in the composite element) apply as to the other elements.
 //! A tie ([`Mesh::ties`]) makes a mid-edge node m a slave of its edge ends a, b:
 //! u_m = (u_a + u_b)/2, i.e. u = T û with T the ½, ½ rows. The explicit update works on
 //! the masters only: the slave's force (internal, external, contact) goes ½ to each end
@@ -265,8 +274,7 @@ pub enum TetFormulation {
 /// How quadratic tetrahedra treat the volumetric response (module doc, [`tet10`]).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Tet10Formulation {
-    /// P2/P0 (default): one volume ratio J̄ = V/V0 per element ([`tet10`] module doc).
-    #[default]
+    /// P2/P0: one volume ratio J̄ = V/V0 per element ([`tet10`] module doc).
     ElementPressure,
     /// P2/P1 (Taylor–Hood-like) nodal pressure per material: J̄ interpolated linearly
     /// from corner values J_s = Σ_e v_e,i / Σ_e W_e,i over the quadratic elements of one
@@ -279,7 +287,8 @@ pub enum Tet10Formulation {
     /// the 10 nodes with their own material states ([`SolverState::tet10_inner_points`]
     /// for the 4 inner ones), the P1 nodal pressure of [`Self::NodalPressure`] and
     /// row-sum lumped masses, so that a pressure gradient balances the lumped inertia
-    /// (no shear-governed lag under inertial loads).
+    /// (no shear-governed lag under inertial loads). The default.
+    #[default]
     Composite,
 }
 
@@ -319,7 +328,7 @@ pub struct SolverConfig {
     pub hourglass: f64,
     /// Tetrahedron formulation (default: average nodal pressure, α = 0).
     pub tet: TetFormulation,
-    /// Quadratic tetrahedron formulation (default: element pressure, P2/P0).
+    /// Quadratic tetrahedron formulation (default: composite, P1-iso-P2 / P1).
     pub tet10: Tet10Formulation,
     /// Steps between health checks, ≥ 1 (default 100).
     pub check_interval: u64,

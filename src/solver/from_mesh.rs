@@ -502,10 +502,12 @@ pub fn mixed_element_index(mesh: &mesh::Mesh) -> Vec<(ElementKind, u32)> {
 /// expanded to the volume structures of `table` (all of them, or those of
 /// [`mesh::PAPER_QUADRATIC_STRUCTURES`]) less the gas ones; an explicit key is kept as
 /// asked. Returns the request to mesh with and the keys kept linear for being a gas. Why:
-/// a gas has no shear stiffness, and a quadratic tetrahedron with one volume constraint
-/// (P2/P0, [`super::tet10`]) has 29 zero-energy modes of its 30 freedoms without it, so a
-/// gas-filled region of them is a mechanism (the default head's frontal sinus inverts
-/// under the Nahum impactor), whereas linear tetrahedra with nodal pressure stay stable.
+/// a gas has no shear stiffness, and a quadratic tetrahedron has few volume constraints
+/// for its 30 freedoms (one with P2/P0, [`super::tet10`], which then has 29 zero-energy
+/// modes; the corner values of a linear pressure, shared between elements, with P2/P1
+/// and the composite element, [`super::tet10_composite`]), so a gas-filled region of them
+/// is a mechanism (with P2/P0 the default head's frontal sinus inverts under the Nahum
+/// impactor), whereas linear tetrahedra with a pressure at every node stay stable.
 pub fn gas_free_quadratic(
     requested: &[String],
     table: &StructureTable,

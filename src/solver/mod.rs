@@ -4,8 +4,11 @@
 //!   hourglass control.
 //! - [`tet4`]: linear tetrahedron geometry; the average-nodal-pressure formulation against
 //!   volumetric locking is in [`explicit`].
-//! - [`tet10`]: quadratic tetrahedron (P2/P0 mixed F-bar, HRZ mass, eigenvalue-bound step,
-//!   6-node face loads), mixed with tet4 through mid-side ties ([`explicit`]).
+//! - [`tet10`]: quadratic tetrahedron (P2/P0 or P2/P1 mixed F-bar, HRZ mass,
+//!   eigenvalue-bound step, 6-node face loads), mixed with tet4 through mid-side ties
+//!   ([`explicit`]); [`tet10_composite`]: the default formulation on the same 10 nodes,
+//!   8 linear sub-tetrahedra with a P1 nodal pressure and row-sum masses
+//!   ([`Tet10Formulation`]).
 //! - [`explicit`]: [`Mesh`], [`Model`] (set-up, masses, stable step, element loops, the
 //!   leapfrog step), [`SolverState`] (serde) and [`Scratch`].
 //! - [`membrane`]: membrane shells (constant-strain triangle, 2×2-Gauss quad) with the

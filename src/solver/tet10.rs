@@ -46,14 +46,16 @@
 //! pressure gives a straight element's corners no force (∫ ∇N_corner dV = 0); the linear
 //! one does, and it carries a linear (hydrostatic) pressure exactly.
 //!
-//! **Limit under inertial loads (both formulations).** The HRZ masses below make the
+//! **Limit under inertial loads (P2/P0 and P2/P1).** The HRZ masses below make the
 //! inertia of a uniformly accelerated element m/36 per corner and 4m/27 per mid-edge node,
 //! whereas the load that a pressure gradient balances is the consistent one, −m/20 and
 //! m/5. About a third of the inertial load is therefore carried by the shear stiffness, on
 //! a time scale h/sqrt(G/ρ): in near-incompressible brain tissue (G ≈ kPa) the pressure
 //! gradient of an accelerated region builds up over about a millisecond and rings, where
 //! linear tetrahedra and hexahedra follow within the acoustic transit
-//! (tests/solver_fluid_sphere.rs prints the histories). Settled, both carry ρ a.
+//! (tests/solver_fluid_sphere.rs prints the histories). Settled, both carry ρ a. The
+//! solver's default formulation is therefore the composite element on the same nodes
+//! ([`super::tet10_composite`]), whose row-sum mass is the consistent load.
 //!
 //! **HRZ lumped mass** (Hinton, Rock & Zienkiewicz 1976). m_I = m M_II / Σ_J M_JJ with the
 //! consistent diagonal M_II = ∫ ρ N_I² dV and m = ρ V0. With

@@ -182,7 +182,7 @@ impl Reference {
                 [0, 1, 2].map(|c| x0[i][c] + ue[i][c])
             });
             let (_, v) = tet4::volume_derivatives(&xs);
-            if !(v > 0.0) {
+            if v.is_nan() || v <= 0.0 {
                 return 0.0;
             }
             l = l.min(tet4::characteristic_length(&xs, v));
@@ -384,12 +384,12 @@ mod tests {
         let r = Reference::new(&x).unwrap();
         let b = r.mean_gradients();
         let a = [[0.1, -0.2, 0.3], [0.05, 0.4, -0.1], [0.2, 0.0, -0.3]];
-        for rr in 0..3 {
+        for (rr, ar) in a.iter().enumerate() {
             for c in 0..3 {
                 let g: f64 = (0..10)
-                    .map(|i| (0..3).map(|k| a[rr][k] * x[i][k]).sum::<f64>() * b[i][c])
+                    .map(|i| (0..3).map(|k| ar[k] * x[i][k]).sum::<f64>() * b[i][c])
                     .sum();
-                assert!((g - a[rr][c]).abs() < 1e-12, "{g} vs {}", a[rr][c]);
+                assert!((g - ar[c]).abs() < 1e-12, "row {rr}: {g} vs {}", ar[c]);
             }
         }
     }
