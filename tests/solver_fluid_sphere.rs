@@ -22,7 +22,7 @@ use headmodel::material::MaterialLibrary;
 use headmodel::mesh::{build_mesh, FaceNodes, MeshMethod, MeshOptions, Solids};
 use headmodel::solver::from_mesh::from_mesh;
 use headmodel::solver::loads::facet_midsides;
-use headmodel::solver::{SolverConfig, Tet10Formulation, VelocityConstraint};
+use headmodel::solver::{block, tet4, SolverConfig, Tet10Formulation, VelocityConstraint};
 use std::collections::HashSet;
 
 const MM: f64 = 1e-3;
@@ -191,37 +191,17 @@ fn plane_fit(x: &[[f64; 3]], w: &[f64], p: &[f64]) -> ([f64; 3], f64) {
     ([g[0], g[1], g[2]], res)
 }
 
-/// Reference volume of global solid element `e`: the hexahedron's (split into 6
-/// tetrahedra on its corners, exact for the mesher's planar-faced hexahedra up to warping)
-/// or the tetrahedron's corners (the mesher's tet10 are straight-sided).
+/// Reference volume of global solid element `e`: the hexahedron's (its 6 Kuhn tetrahedra
+/// on the corners, exact for the mesher's planar-faced hexahedra up to warping) or the
+/// tetrahedron's corners (the mesher's tet10 are straight-sided).
 fn solid_volume(model: &headmodel::solver::Model, e: usize) -> f64 {
     let m = model.mesh();
     let c = m.solid_corners(e);
-    let x = |i: usize| m.nodes[c[i] as usize];
-    let tet = |a: [f64; 3], b: [f64; 3], c: [f64; 3], d: [f64; 3]| {
-        let u = [0, 1, 2].map(|k| b[k] - a[k]);
-        let v = [0, 1, 2].map(|k| c[k] - a[k]);
-        let w = [0, 1, 2].map(|k| d[k] - a[k]);
-        (u[0] * (v[1] * w[2] - v[2] * w[1]) - u[1] * (v[0] * w[2] - v[2] * w[0])
-            + u[2] * (v[0] * w[1] - v[1] * w[0]))
-            / 6.0
-    };
+    let tet = |k: [usize; 4]| tet4::volume_derivatives(&k.map(|i| m.nodes[c[i] as usize])).1;
     if c.len() == 8 {
-        // VTK hexahedron: the 6 tetrahedra around the diagonal 0–6.
-        const SPLIT: [[usize; 4]; 6] = [
-            [0, 1, 2, 6],
-            [0, 2, 3, 6],
-            [0, 3, 7, 6],
-            [0, 7, 4, 6],
-            [0, 4, 5, 6],
-            [0, 5, 1, 6],
-        ];
-        SPLIT
-            .iter()
-            .map(|s| tet(x(s[0]), x(s[1]), x(s[2]), x(s[3])))
-            .sum()
+        block::KUHN.iter().map(|&k| tet(k)).sum()
     } else {
-        tet(x(0), x(1), x(2), x(3))
+        tet([0, 1, 2, 3])
     }
 }
 

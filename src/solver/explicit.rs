@@ -700,10 +700,8 @@ pub struct Model {
     density: Vec<f64>,
     gather_ptr: Vec<u32>,
     gather_idx: Vec<u32>,
-    tet_slot: Vec<[u32; 4]>,
-    slot_ptr: Vec<u32>,
-    slot_tet: Vec<u32>,
-    slot_v0: Vec<f64>,
+    /// Average-nodal-pressure slots of the tetrahedra (entries 4e + corner).
+    slots: CornerSlots,
     bc_mask: Vec<u8>,
     bc_velocity: Vec<[f64; 3]>,
     /// Per element sqrt(ρ'/ρ) (hexahedra, tetrahedra, then shells); empty: no scaling.
@@ -722,15 +720,75 @@ pub struct Model {
     /// Per material (K, μ) of the tet10 step bound: K = ρc² − 4μ/3, μ the initial shear
     /// modulus (Pa).
     bound_moduli: Vec<(f64, f64)>,
-    /// P2/P1 slots of the quadratic tetrahedra, one per (corner node, material): the slot
-    /// of each element corner, the entries 4e + i of each slot (CSR) and W_s = Σ W_e,i.
-    tet10_slot: Vec<[u32; 4]>,
+    /// P1 nodal-pressure slots of the quadratic tetrahedra's corners (W_s = Σ W_e,i).
+    slots10: CornerSlots,
     /// Composite sub-tetrahedra of every quadratic tetrahedron
     /// ([`Tet10Formulation::Composite`]; empty otherwise).
     composite: Vec<tet10_composite::Reference>,
-    slot10_ptr: Vec<u32>,
-    slot10_entry: Vec<u32>,
-    slot10_w0: Vec<f64>,
+}
+
+/// Nodal-pressure slots: one per (node, material) pair of element corners, in ascending
+/// (node, material) order. `of[e][c]` is the slot of corner c of element e, `entry`
+/// (CSR by `ptr`) the entries 4e + c of each slot ascending, `w0` the sum of the entries'
+/// reference weights (m³).
+#[derive(Debug, Clone, Default)]
+struct CornerSlots {
+    of: Vec<[u32; 4]>,
+    ptr: Vec<u32>,
+    entry: Vec<u32>,
+    w0: Vec<f64>,
+}
+
+impl CornerSlots {
+    /// The slots of `corners` (node, material, entry 4e + c) of `n_elem` elements, with
+    /// reference weight `weight(entry)` (m³).
+    fn new(
+        corners: impl Iterator<Item = (u32, u32, u32)>,
+        n_elem: usize,
+        weight: impl Fn(usize) -> f64,
+    ) -> Self {
+        let mut corners: Vec<(u32, u32, u32)> = corners.collect();
+        corners.sort_unstable();
+        let mut out = Self {
+            of: vec![[0u32; 4]; n_elem],
+            ptr: vec![0u32],
+            entry: Vec::with_capacity(corners.len()),
+            w0: Vec::new(),
+        };
+        let mut i = 0;
+        while i < corners.len() {
+            let (n, m, _) = corners[i];
+            let s = out.w0.len() as u32;
+            let mut w0 = 0.0;
+            while i < corners.len() && corners[i].0 == n && corners[i].1 == m {
+                let entry = corners[i].2 as usize;
+                out.entry.push(entry as u32);
+                w0 += weight(entry);
+                out.of[entry / 4][entry % 4] = s;
+                i += 1;
+            }
+            out.w0.push(w0);
+            out.ptr.push(out.entry.len() as u32);
+        }
+        out
+    }
+
+    /// Volume ratio of every slot into `out`: Σ_entries `current(entry)` / W_s, summed in
+    /// entry order (parallel over fixed chunks of slots: deterministic).
+    fn ratios(&self, out: &mut [f64], current: impl Fn(usize) -> f64 + Sync) {
+        out.par_chunks_mut(NODE_CHUNK)
+            .enumerate()
+            .for_each(|(c, sc)| {
+                for (k, r) in sc.iter_mut().enumerate() {
+                    let s = c * NODE_CHUNK + k;
+                    let mut acc = 0.0;
+                    for &i in &self.entry[self.ptr[s] as usize..self.ptr[s + 1] as usize] {
+                        acc += current(i as usize);
+                    }
+                    *r = acc / self.w0[s];
+                }
+            });
+    }
 }
 
 #[inline(always)]
@@ -1101,66 +1159,32 @@ impl Model {
             }
         }
         // ANP slots: one per (node, material) pair used by tetrahedra.
-        let mut corners: Vec<(u32, u32, u32)> = Vec::with_capacity(4 * mesh.tet.len());
-        for (e, conn) in mesh.tet.iter().enumerate() {
-            for &n in conn {
-                corners.push((n, mesh.tet_material[e], e as u32));
-            }
-        }
-        corners.sort_unstable();
-        let mut tet_slot = vec![[0u32; 4]; mesh.tet.len()];
-        let mut slot_ptr = vec![0u32];
-        let mut slot_tet = Vec::with_capacity(corners.len());
-        let mut slot_v0 = Vec::new();
-        let mut i = 0;
-        while i < corners.len() {
-            let (n, m, _) = corners[i];
-            let s = slot_v0.len() as u32;
-            let mut v0 = 0.0;
-            while i < corners.len() && corners[i].0 == n && corners[i].1 == m {
-                let e = corners[i].2 as usize;
-                slot_tet.push(e as u32);
-                v0 += 0.25 * tet_v0[e];
-                let c = mesh.tet[e]
+        let slots = CornerSlots::new(
+            mesh.tet.iter().enumerate().flat_map(|(e, conn)| {
+                let m = mesh.tet_material[e];
+                conn.iter()
+                    .enumerate()
+                    .map(move |(c, &n)| (n, m, (4 * e + c) as u32))
+            }),
+            mesh.tet.len(),
+            |entry| 0.25 * tet_v0[entry / 4],
+        );
+        // P2/P1 and composite slots: one per (corner node, material) pair of the quadratic
+        // tetrahedra.
+        let slots10 = CornerSlots::new(
+            mesh.tet10.iter().enumerate().flat_map(|(e, conn)| {
+                let m = mesh.tet10_material[e];
+                conn[..4]
                     .iter()
-                    .position(|&k| k == n)
-                    .expect("corner of its element");
-                tet_slot[e][c] = s;
-                i += 1;
-            }
-            slot_v0.push(v0);
-            slot_ptr.push(slot_tet.len() as u32);
-        }
-        // P2/P1 slots: one per (corner node, material) pair of the quadratic tetrahedra.
-        let mut corners10: Vec<(u32, u32, u32)> = Vec::with_capacity(4 * mesh.tet10.len());
-        for (e, conn) in mesh.tet10.iter().enumerate() {
-            for (c, &n) in conn[..4].iter().enumerate() {
-                corners10.push((n, mesh.tet10_material[e], (4 * e + c) as u32));
-            }
-        }
-        corners10.sort_unstable();
-        let mut tet10_slot = vec![[0u32; 4]; mesh.tet10.len()];
-        let mut slot10_ptr = vec![0u32];
-        let mut slot10_entry = Vec::with_capacity(corners10.len());
-        let mut slot10_w0 = Vec::new();
-        let mut i = 0;
-        while i < corners10.len() {
-            let (n, m, _) = corners10[i];
-            let s = slot10_w0.len() as u32;
-            let mut w0 = 0.0;
-            while i < corners10.len() && corners10[i].0 == n && corners10[i].1 == m {
-                let entry = corners10[i].2 as usize;
-                slot10_entry.push(entry as u32);
-                w0 += match composite.get(entry / 4) {
-                    Some(c) => c.corner_weights()[entry % 4],
-                    None => tet10_ref[entry / 4].corner_weights()[entry % 4],
-                };
-                tet10_slot[entry / 4][entry % 4] = s;
-                i += 1;
-            }
-            slot10_w0.push(w0);
-            slot10_ptr.push(slot10_entry.len() as u32);
-        }
+                    .enumerate()
+                    .map(move |(c, &n)| (n, m, (4 * e + c) as u32))
+            }),
+            mesh.tet10.len(),
+            |entry| match composite.get(entry / 4) {
+                Some(c) => c.corner_weights()[entry % 4],
+                None => tet10_ref[entry / 4].corner_weights()[entry % 4],
+            },
+        );
         // Constraints.
         let mut bc_mask = vec![0u8; nn];
         let mut bc_velocity = vec![[0.0; 3]; nn];
@@ -1235,10 +1259,7 @@ impl Model {
             density,
             gather_ptr,
             gather_idx,
-            tet_slot,
-            slot_ptr,
-            slot_tet,
-            slot_v0,
+            slots,
             bc_mask,
             bc_velocity,
             time_scale: Vec::new(),
@@ -1250,11 +1271,8 @@ impl Model {
             tet10_mass,
             tet10_len0: Vec::new(),
             bound_moduli,
-            tet10_slot,
+            slots10,
             composite,
-            slot10_ptr,
-            slot10_entry,
-            slot10_w0,
         };
         model.tet10_len0 = (0..model.mesh.tet10.len())
             .map(|e| {
@@ -1731,9 +1749,9 @@ impl Model {
                 nh + nt + self.mesh.tet10.len()
             ],
             tet_volume: vec![0.0; nt],
-            slot_volume: vec![0.0; self.slot_v0.len()],
+            slot_volume: vec![0.0; self.slots.w0.len()],
             tet10_corner: vec![[0.0; 4]; self.mesh.tet10.len()],
-            slot10_ratio: vec![0.0; self.slot10_w0.len()],
+            slot10_ratio: vec![0.0; self.slots10.w0.len()],
             node_energy: vec![[0.0; 4]; nn],
             contact_candidate: vec![
                 [0.0; 3];
@@ -1767,9 +1785,9 @@ impl Model {
                     + 10 * self.mesh.tet10.len()
             && state.shell_thickness_stretch.len() == self.shells.len()
             && scratch.shell.len() == self.shells.len()
-            && scratch.slot_volume.len() == self.slot_v0.len()
+            && scratch.slot_volume.len() == self.slots.w0.len()
             && scratch.tet10_corner.len() == self.mesh.tet10.len()
-            && scratch.slot10_ratio.len() == self.slot10_w0.len()
+            && scratch.slot10_ratio.len() == self.slots10.w0.len()
             && state.impactor.is_some() == self.config.impactor.is_some()
             && scratch.contact.len()
                 == if self.config.impactor.is_some() {
@@ -1821,17 +1839,7 @@ impl Model {
         let su = hex_modal::gather_modes(conn, u);
         let sv = hex_modal::gather_modes(conn, v);
         let g = r.displacement_gradient(&su);
-        let f = Matrix3::new(
-            1.0 + g[0][0],
-            g[0][1],
-            g[0][2],
-            g[1][0],
-            1.0 + g[1][1],
-            g[1][2],
-            g[2][0],
-            g[2][1],
-            1.0 + g[2][2],
-        );
+        let f = kernel::identity_plus(&g);
         // W = 192 V and the volume gradients of the current coordinate modes.
         let (em, w) = hex_modal::volume_modes(&r.current_modes(&su));
         let vol = w * (1.0 / 192.0);
@@ -1988,17 +1996,7 @@ impl Model {
             return Err(j.min(jb));
         }
         let g = kernel::outer_sum_nodes(&ue, &self.tet_b0[e]);
-        let mut f = Matrix3::new(
-            g[0][0] + 1.0,
-            g[0][1],
-            g[0][2],
-            g[1][0],
-            g[1][1] + 1.0,
-            g[1][2],
-            g[2][0],
-            g[2][1],
-            g[2][2] + 1.0,
-        );
+        let mut f = kernel::identity_plus(&g);
         if jbar.is_some() {
             f *= kernel::cbrt(jb / j);
         }
@@ -2280,21 +2278,8 @@ impl Model {
                         }
                     });
                 let tv = &scratch.tet_volume[..];
-                scratch
-                    .slot_volume
-                    .par_chunks_mut(NODE_CHUNK)
-                    .enumerate()
-                    .for_each(|(c, sc)| {
-                        for (k, sv) in sc.iter_mut().enumerate() {
-                            let s = c * NODE_CHUNK + k;
-                            let (a, b) = (self.slot_ptr[s] as usize, self.slot_ptr[s + 1] as usize);
-                            let mut acc = 0.0;
-                            for &e in &self.slot_tet[a..b] {
-                                acc += 0.25 * tv[e as usize];
-                            }
-                            *sv = acc / self.slot_v0[s];
-                        }
-                    });
+                self.slots
+                    .ratios(&mut scratch.slot_volume, |i| 0.25 * tv[i / 4]);
                 let sj = &scratch.slot_volume[..];
                 tet_force
                     .par_chunks_mut(4 * CHUNK)
@@ -2303,7 +2288,7 @@ impl Model {
                     .enumerate()
                     .for_each(|(c, ((fc, pc), flc))| {
                         let jbar = |e: usize| {
-                            let s = &self.tet_slot[e];
+                            let s = &self.slots.of[e];
                             let javg = 0.25
                                 * (sj[s[0] as usize]
                                     + sj[s[1] as usize]
@@ -2372,21 +2357,8 @@ impl Model {
                     }
                 });
             let cv = &scratch.tet10_corner[..];
-            scratch
-                .slot10_ratio
-                .par_chunks_mut(NODE_CHUNK)
-                .enumerate()
-                .for_each(|(c, sc)| {
-                    for (k, sj) in sc.iter_mut().enumerate() {
-                        let s = c * NODE_CHUNK + k;
-                        let (a, b) = (self.slot10_ptr[s] as usize, self.slot10_ptr[s + 1] as usize);
-                        let mut acc = 0.0;
-                        for &i in &self.slot10_entry[a..b] {
-                            acc += cv[i as usize / 4][i as usize % 4];
-                        }
-                        *sj = acc / self.slot10_w0[s];
-                    }
-                });
+            self.slots10
+                .ratios(&mut scratch.slot10_ratio, |i| cv[i / 4][i % 4]);
         }
         let sj = &scratch.slot10_ratio[..];
         if !self.composite.is_empty() {
@@ -2399,7 +2371,7 @@ impl Model {
                 .for_each(|(c, (((fc, pc), ic), flc))| {
                     for (k, (p, q)) in pc.iter_mut().zip(ic.iter_mut()).enumerate() {
                         let e = c * CHUNK + k;
-                        let corner_j = self.tet10_slot[e].map(|s| sj[s as usize]);
+                        let corner_j = self.slots10.of[e].map(|s| sj[s as usize]);
                         let ev = self.composite_element(
                             e,
                             u,
@@ -2421,7 +2393,7 @@ impl Model {
                 .for_each(|(c, ((fc, pc), flc))| {
                     for (k, p) in pc.iter_mut().enumerate() {
                         let e = c * CHUNK + k;
-                        let corner_j = nodal.then(|| self.tet10_slot[e].map(|s| sj[s as usize]));
+                        let corner_j = nodal.then(|| self.slots10.of[e].map(|s| sj[s as usize]));
                         let ev = self.tet10_element(
                             e,
                             u,

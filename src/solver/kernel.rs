@@ -20,6 +20,23 @@ pub fn velocity_gradient(lv: &[[f64; 3]; 3], inv_vol: f64) -> Matrix3<f64> {
     )
 }
 
+/// The deformation gradient F = I + G from the displacement gradient `g` = Σ_I u_I ⊗ B0_I
+/// (G_rc = g[r][c], dimensionless): 1 + g on the diagonal, the same sums.
+#[inline(always)]
+pub fn identity_plus(g: &[[f64; 3]; 3]) -> Matrix3<f64> {
+    Matrix3::new(
+        g[0][0] + 1.0,
+        g[0][1],
+        g[0][2],
+        g[1][0],
+        g[1][1] + 1.0,
+        g[1][2],
+        g[2][0],
+        g[2][1],
+        g[2][2] + 1.0,
+    )
+}
+
 /// tr L = Σ_r d_r · `inv_vol` for the diagonal d_r of Σ_I v_I ⊗ ∂V/∂x_I (1/s), with the
 /// same rounding as `velocity_gradient(lv, inv_vol).trace()`.
 #[inline(always)]

@@ -46,7 +46,7 @@ use nalgebra::Matrix3;
 
 use super::tet4;
 use crate::material::tensor::{from_sym6, to_sym6};
-use crate::material::{PointState, SolidMaterial, StepFactors};
+use crate::material::{PointState, Solid, StepFactors};
 
 /// Parametric (barycentric) coordinates of the 10 nodes: corners e_i, mid-edge nodes
 /// ½ (e_a + e_b) for the edges of [`super::tet10::TET10_EDGES`].
@@ -217,12 +217,12 @@ pub fn corner_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -
 /// inverted element (some J_k or J̄_k ≤ 0) gets zero forces and leaves its states
 /// untouched.
 #[allow(clippy::too_many_arguments)]
-pub fn element_forces<M, B>(
+pub fn element_forces<B>(
     r: &Reference,
     x0: &[[f64; 3]; 10],
     ue: &[[f64; 3]; 10],
     ve: &[[f64; 3]; 10],
-    mat: &M,
+    mat: &Solid,
     step: &StepFactors,
     corner: &mut [PointState; 4],
     inner: &mut [PointState; 4],
@@ -231,7 +231,6 @@ pub fn element_forces<M, B>(
     out: &mut [[f64; 3]],
 ) -> super::tet10::ElementEval
 where
-    M: SolidMaterial,
     B: Fn(f64, f64) -> (f64, f64),
 {
     // Kinematics of every sub-tetrahedron first, so that an inverted element leaves its
@@ -263,38 +262,31 @@ where
             bulk: 0.0,
         };
     }
-    let mut avg = Matrix3::<f64>::zeros();
-    let mut diss = 0.0;
-    let mut total = 0.0;
+    // F̄_k and L_k of every sub-tetrahedron, then the material in two groups of four
+    // (side by side for the Ogden model; the same results as one point at a time).
+    let mut fbar = [Matrix3::<f64>::identity(); 8];
+    let mut lk = [Matrix3::<f64>::zeros(); 8];
     for k in 0..8 {
         let s = &r.sub[k];
         let us: [[f64; 3]; 4] = s.map(|i| ue[i as usize]);
         let vs: [[f64; 3]; 4] = s.map(|i| ve[i as usize]);
         let g = super::kernel::outer_sum_nodes(&us, &r.b0[k]);
-        let f = Matrix3::new(
-            g[0][0] + 1.0,
-            g[0][1],
-            g[0][2],
-            g[1][0],
-            g[1][1] + 1.0,
-            g[1][2],
-            g[2][0],
-            g[2][1],
-            g[2][2] + 1.0,
-        );
-        let inv = 1.0 / vol[k];
+        let f = super::kernel::identity_plus(&g);
         let lv = super::kernel::outer_sum_nodes(&vs, &d[k]);
-        let l = super::kernel::velocity_gradient(&lv, inv);
-        let rate = l.trace();
-        let fbar = f * super::kernel::cbrt(jb[k] / jk[k]);
-        let point = if k < 4 {
-            &mut corner[k]
-        } else {
-            &mut inner[k - 4]
-        };
-        let s6 = mat.cauchy_stress_sym6(&fbar, &l, step, point);
-        let sig = from_sym6(&s6);
-        let (q, dq) = bulk(rate, vol[k]);
+        lk[k] = super::kernel::velocity_gradient(&lv, 1.0 / vol[k]);
+        fbar[k] = f * super::kernel::cbrt(jb[k] / jk[k]);
+    }
+    let half = |a: &[Matrix3<f64>; 8], h: usize| -> [Matrix3<f64>; 4] {
+        std::array::from_fn(|i| a[4 * h + i])
+    };
+    let s0 = mat.cauchy_stress_sym6_lanes(&half(&fbar, 0), &half(&lk, 0), step, corner);
+    let s1 = mat.cauchy_stress_sym6_lanes(&half(&fbar, 1), &half(&lk, 1), step, inner);
+    let mut avg = Matrix3::<f64>::zeros();
+    let mut diss = 0.0;
+    let mut total = 0.0;
+    for k in 0..8 {
+        let sig = from_sym6(if k < 4 { &s0[k] } else { &s1[k - 4] });
+        let (q, dq) = bulk(lk[k].trace(), vol[k]);
         diss += dq;
         avg += sig * vol[k];
         total += vol[k];
@@ -302,7 +294,7 @@ where
         let dev = sig - Matrix3::identity() * p;
         // Forces through b = d / v: [V0 J̄ s̄ + v (p − q) I] b = (J̄/J) s̄ d + (p − q) d.
         let st = dev * (jb[k] / jk[k]) + Matrix3::identity() * (p - q);
-        for (a, &i) in s.iter().enumerate() {
+        for (a, &i) in r.sub[k].iter().enumerate() {
             let dd = d[k][a];
             let o = &mut out[i as usize];
             for rr in 0..3 {

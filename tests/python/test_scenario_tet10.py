@@ -67,7 +67,13 @@ def test_mixed_series_reads_back(tmp_path):
     assert summary["stopped"] is None
     assert "tet10" in summary["mesh"]
     frames = [d.attrib for d in ET.parse(out / "ball.pvd").getroot().iter("DataSet")]
-    assert len(frames) == 3  # t = 0, 0.02, 0.04 ms
+    # t = 0, then every 0.02 ms rounded to whole steps, and the end of the run (a frame of
+    # its own when the end is not on a multiple of the VTU steps).
+    times = [float(f["timestep"]) for f in frames]
+    assert times[0] == 0.0 and all(b > a for a, b in zip(times, times[1:])), times
+    assert len(frames) in (3, 4), times
+    assert abs(times[1] - 0.02e-3) < 0.2 * 0.02e-3, times
+    assert abs(times[-1] - summary["time"]) < 1e-12, (times, summary["time"])
     first = meshio.read(out / frames[0]["file"])
     last = meshio.read(out / frames[-1]["file"])
     types = [b.type for b in last.cells]
