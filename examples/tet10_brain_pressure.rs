@@ -14,16 +14,17 @@
 //! sensors' tracker reading against the solver's own element stresses −tr σ / 3 after
 //! stepping the same case by hand.
 //!
-//! Last measured (element size 6 mm, 1 thread, 1764 elements). T = 0.2 ms: from 40 µs on,
-//! linear 0.99–1.07, quadratic 0.64–0.69 (0.65–0.69 with `--no-membranes`, so not the tied
-//! mid-edge nodes under the dura shells); both momenta equal the impulse to 0.3 %; the
-//! tracker reads exactly the solver's −tr σ / 3 on both meshes. `--duration 2` (T = 2 ms,
-//! to 1 ms): linear 0.999–1.005 throughout; quadratic 0.656 at 0.1 ms, 0.835 at 0.3 ms,
-//! 0.978 at 0.5 ms, then 1.000–1.013. So the quadratic brain is right once settled and
-//! lags on a time scale of about half a millisecond: the tet10's HRZ-lumped inertia is
-//! partly carried by the shear stiffness, whose time scale h / sqrt(G/ρ) is long in brain
-//! tissue (`solver::tet10` module doc, "Limit under inertial loads"; the same lag in the
-//! fluid-filled sphere of tests/solver_fluid_sphere.rs, with a rigid wall).
+//! Last measured (element size 6 mm, 1 thread, 1764 elements), T = 0.2 ms, from 40 µs on:
+//! linear 0.99–1.07; quadratic with the default composite tet10 0.95–1.10; both momenta
+//! equal the impulse to 0.3 %, and the tracker reads exactly the solver's −tr σ / 3. With
+//! the P2/P0 tet10 (the default before the composite element, commit 4ecff32) the
+//! quadratic brain read 0.64–0.69, and with `--duration 2` (T = 2 ms, to 1 ms) 0.656 at
+//! 0.1 ms, 0.835 at 0.3 ms, 0.978 at 0.5 ms, then 1.000–1.013 (linear 0.999–1.005
+//! throughout): right once settled, but late by about half a millisecond, because the
+//! P2 element's HRZ-lumped inertia is partly carried by the shear stiffness, whose time
+//! scale h / sqrt(G/ρ) is long in brain tissue (`solver::tet10` module doc, "Limit under
+//! inertial loads"; the same lag in the fluid-filled sphere of
+//! tests/solver_fluid_sphere.rs, which also shows the composite element without it).
 //!
 //! `cargo run --release --example tet10_brain_pressure [element size in mm] [--no-membranes]
 //! [--duration T_ms]` (`--no-membranes`: no shells, hence no tied mid-edge nodes on the
