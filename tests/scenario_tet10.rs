@@ -376,14 +376,16 @@ fn impulse_to(t: f64) -> f64 {
     300.0 * 0.2e-3 / pi * (1.0 - (pi * t / 0.2e-3).cos())
 }
 
-/// The linear mesh reproduces the quasi-static pressure gradient ρ a L of the
-/// accelerated brain to 12 % from 40 µs on, at H = 6 mm; its momentum is the impulse.
-#[test]
-fn linear_brain_pressure_gradient_is_rho_a_l() {
+/// [`accelerated_brain`] with `quadratic` reproduces the quasi-static pressure gradient
+/// ρ a L to 12 % from 40 µs on, at H = 6 mm, and its momentum is the impulse.
+fn brain_gradient_follows_the_push(quadratic: &[&str]) {
     let dir = tempfile::tempdir().unwrap();
-    let (s, ratio) = accelerated_brain(&[], dir.path());
+    let (s, ratio) = accelerated_brain(quadratic, dir.path());
     for (t, r) in &ratio {
-        assert!((r - 1.0).abs() < 0.12, "t = {t:e}: Δp / ρaL = {r}");
+        assert!(
+            (r - 1.0).abs() < 0.12,
+            "{quadratic:?}, t = {t:e}: Δp / ρaL = {r}"
+        );
     }
     let j = impulse_to(s.time);
     assert!(
@@ -393,23 +395,18 @@ fn linear_brain_pressure_gradient_is_rho_a_l() {
     );
 }
 
-/// The same with every element quadratic (the default composite tet10): the pressure
-/// gradient follows the push as on the linear mesh (the P2/P0 element read two thirds of
-/// it here, its lumped inertia partly carried by the shear stiffness:
-/// tests/solver_fluid_sphere.rs); its momentum is the impulse.
+/// The linear mesh.
+#[test]
+fn linear_brain_pressure_gradient_is_rho_a_l() {
+    brain_gradient_follows_the_push(&[]);
+}
+
+/// Every element quadratic (the default composite tet10): the gradient follows the push
+/// as on the linear mesh (the P2/P0 element read two thirds of it here, its lumped inertia
+/// partly carried by the shear stiffness: tests/solver_fluid_sphere.rs).
 #[test]
 fn quadratic_brain_pressure_gradient_is_rho_a_l() {
-    let dir = tempfile::tempdir().unwrap();
-    let (s, ratio) = accelerated_brain(&["all"], dir.path());
-    for (t, r) in &ratio {
-        assert!((r - 1.0).abs() < 0.12, "t = {t:e}: Δp / ρaL = {r}");
-    }
-    let j = impulse_to(s.time);
-    assert!(
-        (s.momentum[1] + j).abs() < 5e-3 * j,
-        "{:?} vs {j}",
-        s.momentum
-    );
+    brain_gradient_follows_the_push(&["all"]);
 }
 
 /// A 2 MN push on a 5 mm patch inverts a quadratic scalp element within microseconds: the

@@ -177,10 +177,7 @@ impl Reference {
     pub fn characteristic_length(&self, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> f64 {
         let mut l = f64::INFINITY;
         for s in &self.sub {
-            let xs = s.map(|i| {
-                let i = i as usize;
-                [0, 1, 2].map(|c| x0[i][c] + ue[i][c])
-            });
+            let xs = current(s, x0, ue);
             let (_, v) = tet4::volume_derivatives(&xs);
             if v.is_nan() || v <= 0.0 {
                 return 0.0;
@@ -191,15 +188,22 @@ impl Reference {
     }
 }
 
+/// Current coordinates x = X + u (m) of the nodes `sub` of one sub-tetrahedron, from the
+/// element's reference nodes `x0` and displacements `ue` (m).
+#[inline]
+fn current(sub: &[u8; 4], x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> [[f64; 3]; 4] {
+    sub.map(|i| {
+        let i = i as usize;
+        [0, 1, 2].map(|c| x0[i][c] + ue[i][c])
+    })
+}
+
 /// Current corner volume shares v_i = Σ_k L_ki v_k (m³), v_k the current volume of
 /// sub-tetrahedron k, from reference nodes `x0` and displacements `ue` (m).
 pub fn corner_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> [f64; 4] {
     let mut out = [0.0; 4];
     for (s, lc) in r.sub.iter().zip(&r.lc) {
-        let xs = s.map(|i| {
-            let i = i as usize;
-            [0, 1, 2].map(|c| x0[i][c] + ue[i][c])
-        });
+        let xs = current(s, x0, ue);
         let v = tet4::volume_derivatives(&xs).1;
         for (o, l) in out.iter_mut().zip(lc) {
             *o += l * v;
@@ -241,10 +245,7 @@ where
     let mut jb = [0.0; 8];
     let mut jm = f64::INFINITY;
     for k in 0..8 {
-        let xs = r.sub[k].map(|i| {
-            let i = i as usize;
-            [0, 1, 2].map(|c| x0[i][c] + ue[i][c])
-        });
+        let xs = current(&r.sub[k], x0, ue);
         let (dk, v) = tet4::volume_derivatives(&xs);
         d[k] = dk;
         vol[k] = v;
