@@ -47,16 +47,31 @@ fn step_strain_relaxation_matches_g_r_for_any_hold_step() {
                 let sig = s.cauchy_stress(&f, &zero, &step, &mut st);
                 let g = prony.relaxation(t);
                 assert!(sig.iter().all(|v| v.is_finite()));
-                if matches!(s, Solid::TransverselyIsotropic(_)) {
-                    // Reference frame: dev S relaxes by g_R, tr S stays (k_i = 0).
+                if let Solid::TransverselyIsotropic(ti) = &s {
+                    // Reference frame: S = S_v + g_R S_d with the elastic part
+                    // S_v = c (1ᵀ C ε)/(1ᵀ C 1), c = C 1 (local frame = global here: the
+                    // axis is z and C_v is transversely isotropic); tr S stays (k_i = 0).
                     let pk2 = |m: &Matrix3<f64>| {
                         let fi = f.try_inverse().unwrap();
                         f.determinant() * fi * m * fi.transpose()
                     };
                     let (a, b) = (pk2(&sig), pk2(&s0));
-                    let dev = |m: &Matrix3<f64>| m - Matrix3::identity() * (m.trace() / 3.0);
+                    let e = 0.5 * (f.transpose() * f - Matrix3::identity());
+                    let eps = nalgebra::Vector6::new(
+                        e[(0, 0)],
+                        e[(1, 1)],
+                        e[(2, 2)],
+                        2.0 * e[(1, 2)],
+                        2.0 * e[(0, 2)],
+                        2.0 * e[(0, 1)],
+                    );
+                    let cm = ti.base().stiffness();
+                    let c = cm * nalgebra::Vector6::new(1.0, 1.0, 1.0, 0.0, 0.0, 0.0);
+                    let sv = cm * eps;
+                    let v = c * ((sv[0] + sv[1] + sv[2]) / (c[0] + c[1] + c[2]));
+                    let sv = Matrix3::new(v[0], v[5], v[4], v[5], v[1], v[3], v[4], v[3], v[2]);
                     assert!(
-                        (dev(&a) - g * dev(&b)).norm() <= 1e-12 * dev(&b).norm(),
+                        (a - sv - g * (b - sv)).norm() <= 1e-12 * (b - sv).norm(),
                         "{key} dt {dt} t {t}"
                     );
                     assert!((a.trace() - b.trace()).abs() <= 1e-12 * b.norm());

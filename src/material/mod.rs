@@ -264,6 +264,23 @@ impl Solid {
         matches!(self, Solid::IdealGas(_))
     }
 
+    /// True if an element may evaluate this material at an F-bar gradient
+    /// F̄ = (J̄/J)^{1/3} F (an averaged volume ratio J̄: nodal pressure, mixed elements) and
+    /// keep its internal forces conservative. That holds when the stress separates into a
+    /// pressure p(J) and an isochoric part (Ogden, neo-Hookean, the gas) and, at small
+    /// strain, for isotropic linear elasticity, where F̄ changes only the pressure
+    /// K (J̄ − 1) and the tangent stays symmetric. It fails for the transversely isotropic
+    /// model: its volumetric strain drives the anisotropic stress C : I tr(ε)/3, which is not
+    /// a pressure, so the F-bar tangent (1/3) Bᵀ (C : I) (m̄ − m)ᵀ is not symmetric (8 % of
+    /// its diagonal for the vertebrae, tests/solver_symmetry.rs). Such a tangent has
+    /// complex eigenvalue pairs, a flutter that grows at any time step; the solver gives
+    /// those elements their own J (plain kinematics), which a compressible bone can take
+    /// without locking.
+    #[inline]
+    pub fn admits_f_bar(&self) -> bool {
+        !matches!(self, Solid::TransverselyIsotropic(_))
+    }
+
     /// [`SolidMaterial::cauchy_stress_sym6`] of `L` points of this material at once (the
     /// same results; the Ogden model runs the lanes side by side, see [`ogden_batch`], the
     /// others one after the other).

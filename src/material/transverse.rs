@@ -17,14 +17,25 @@
 //!    0        0        0       0      0    1/G12
 //! ```
 //!
-//! (ν13 = ν23: strain −ν13 σ1/E1 in direction 3 under stress σ1; G23 = G13.) With a Prony
-//! series the deviatoric part dev(S) relaxes and tr(S)/3 I stays elastic.
+//! (ν13 = ν23: strain −ν13 σ1/E1 in direction 3 under stress σ1; G23 = G13.)
+//!
+//! With a Prony series the stress splits into a part that stays elastic and one that relaxes,
+//! S_loc = C_v ε + C_d ε with C_v = c cᵀ / (1ᵀ C 1), c = C 1, 1 = (1, 1, 1, 0, 0, 0), and
+//! C_d = C − C_v. C_v is the stiffness of the "volumetric" response (for an isotropic C,
+//! c = 3K 1 and C_v ε = K tr ε I), C_d annihilates uniform dilatation and is positive
+//! semi-definite (a Schur complement of the positive definite C), and tr(C_d ε) = 1ᵀ C_d ε = 0:
+//! the relaxing stress is deviatoric and the mean stress stays elastic. Both parts are
+//! symmetric, so the relaxed stiffness C_v + g∞ C_d and every Maxwell branch derive from
+//! energies, and the element tangent stays symmetric at all times. (Splitting instead into
+//! tr(S)/3 I and dev(S) gives the relaxed stiffness P_vol C + g∞ P_dev C, which is not
+//! symmetric when C : I is not isotropic: 2.8 % of the diagonal for the skull tables,
+//! tests/solver_symmetry.rs.)
 
 use nalgebra::{Matrix3, Matrix6, Vector3, Vector6};
 
 use super::error::{invalid, positive, MaterialError};
 use super::linear::green_lagrange;
-use super::tensor::{dev, from_sym6, orthogonal_complement, sym_eigen3};
+use super::tensor::{from_sym6, orthogonal_complement, sym_eigen3};
 use super::viscoelastic::{ElasticBase, Pk2Split};
 use super::Moduli;
 
@@ -33,6 +44,10 @@ use super::Moduli;
 pub struct TransverselyIsotropic {
     compliance: Matrix6<f64>,
     stiffness: Matrix6<f64>,
+    /// c = C 1 (Pa, the stress of a unit dilatation, local Voigt).
+    dilatation_stress: Vector6<f64>,
+    /// 1 / (1ᵀ C 1) (1/Pa).
+    inv_dilatation_modulus: f64,
     density: f64,
     wave_speed: f64,
 }
@@ -114,9 +129,12 @@ impl TransverselyIsotropic {
         let stiffness = s
             .try_inverse()
             .ok_or_else(|| invalid(key, "nu13", nu13, "compliance is singular"))?;
+        let c = stiffness * Vector6::new(1.0, 1.0, 1.0, 0.0, 0.0, 0.0);
         let mut m = Self {
             compliance: s,
             stiffness,
+            dilatation_stress: c,
+            inv_dilatation_modulus: 1.0 / (c[0] + c[1] + c[2]),
             density,
             wave_speed: 0.0,
         };
@@ -190,10 +208,14 @@ impl TransverselyIsotropic {
 impl ElasticBase for TransverselyIsotropic {
     #[inline]
     fn pk2_split(&self, f: &Matrix3<f64>, axis: &[f64; 3]) -> Pk2Split {
-        let (s, _, _) = self.local_response(f, axis);
+        let q = local_frame(axis);
+        let (s, _, sv) = self.local_response(f, axis);
+        // Elastic part C_v ε = c (1ᵀ C ε) / (1ᵀ C 1) (module doc), rotated like S.
+        let c = self.dilatation_stress * ((sv[0] + sv[1] + sv[2]) * self.inv_dilatation_modulus);
+        let se = q * from_sym6(&[c[0], c[1], c[2], c[3], c[4], c[5]]) * q.transpose();
         Pk2Split {
-            relaxed: dev(&s),
-            elastic: (s.trace() / 3.0) * Matrix3::identity(),
+            relaxed: s - se,
+            elastic: se,
             pressure: 0.0,
         }
     }

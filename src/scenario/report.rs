@@ -255,8 +255,17 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
     }
     let _ = writeln!(
         r,
-        "solver: dt = {:.4} µs, {} steps, {:.3} of {:.3} ms simulated; head mass {:.3} kg, added mass {:.3} %",
+        "solver: dt = {:.4} µs{}, {} steps, {:.3} of {:.3} ms simulated; head mass {:.3} kg, added mass {:.3} %",
         s.dt * 1e6,
+        if s.dt_changes > 0 {
+            format!(
+                " (lowered {} times, to {:.4} µs, as the deformed mesh's stable step fell)",
+                s.dt_changes,
+                s.dt_end * 1e6
+            )
+        } else {
+            String::new()
+        },
         s.steps,
         s.time * 1e3,
         s.end_time * 1e3,

@@ -488,8 +488,13 @@ pub struct RunSummary {
     pub mesh: String,
     /// Solid elements.
     pub elements: usize,
-    /// Time step, s.
+    /// Initial time step, s.
     pub dt: f64,
+    /// Time step at the end, s (smaller than `dt` when the deforming mesh's stable step
+    /// fell below it).
+    pub dt_end: f64,
+    /// How many times the step was lowered ([`crate::solver::Model::update_time_step`]).
+    pub dt_changes: u32,
     /// Steps taken.
     pub steps: u64,
     /// Simulated time reached, s.
@@ -686,18 +691,22 @@ fn run_in_pool(
             case.sensors.sensors().len()
         );
     }
-    // Rows every `out_steps` steps (the output interval rounded to whole steps); injury
-    // samples every `sample_steps` steps and at every row (a chunk ends at the next row).
-    let out_steps = ((config.output.interval / dt).round() as u64).max(1);
-    let sample_steps = ((opts.sample_interval / dt).round() as u64).clamp(1, out_steps);
-    let vtu_steps = config
-        .output
-        .vtu_interval
-        .map(|v| (((v / dt).round() as u64).max(1)).div_ceil(out_steps) * out_steps);
-    let total_steps = (config.end_time / dt).ceil() as u64;
+    // Rows at the first step at or after t0 + k × the output interval; injury samples
+    // (and a check of the step against the deformed mesh) every sample interval and at
+    // every row (a chunk ends at the next row); VTU frames at the first row at or after
+    // each VTU time, and at the end. Times, not step counts, because the step falls
+    // when the deforming mesh's stable step does (`Model::update_time_step`).
+    let t_start = case.state.time();
+    let t_end = t_start + config.end_time;
+    let interval = config.output.interval;
+    let vtu_interval = config.output.vtu_interval;
+    // A time is reached when the step that lands on it does, up to rounding.
+    let reached = |t: f64, target: f64, dt: f64| t + 1e-6 * dt >= target;
+    let (mut rows, mut frames) = (1u64, 1u64);
+    let (mut dt_changes, mut dt_now) = (0u32, dt);
     let names: Vec<String> = case.sensors.names().iter().map(|s| s.to_string()).collect();
     let mut h = open_histories(dir, &names)?;
-    let mut series = vtu_steps.map(|_| super::series::VtuSeries::new(dir, &config.name));
+    let mut series = vtu_interval.map(|_| super::series::VtuSeries::new(dir, &config.name));
     let mut scratch = case.model.scratch();
     let nel = case.model.mesh().solid_count();
     let brain_flag: Vec<u8> = {
@@ -712,7 +721,8 @@ fn run_in_pool(
     let imp_mass = case.model.config().impactor.as_ref().map(|i| i.mass());
     let dir_imp = case.impact_direction.unwrap_or([0.0, 0.0, 0.0]);
     let progress = (!opts.quiet).then(|| {
-        let pb = indicatif::ProgressBar::new(total_steps);
+        // Position in simulated microseconds.
+        let pb = indicatif::ProgressBar::new((config.end_time * 1e6).ceil() as u64);
         pb.set_style(
             indicatif::ProgressStyle::with_template(
                 "{bar:30} {msg} | wall {elapsed_precise} | ETA {eta_precise}",
@@ -728,7 +738,6 @@ fn run_in_pool(
     let mut last_force: Option<(f64, [f64; 3])> = None;
     let mut stopped = None;
     let loop_start = Instant::now();
-    let mut step: u64 = 0;
     // Row at t0 (rest), then one per output interval.
     let write_rows = |case: &mut Case,
                       h: &mut Histories,
@@ -813,7 +822,7 @@ fn run_in_pool(
                 e.impactor_kinetic,
                 e.pad_work,
                 err,
-                dt,
+                case.state.dt,
                 added_mass_percent,
             ],
         )?;
@@ -853,9 +862,11 @@ fn run_in_pool(
     if let Some(s) = &mut series {
         files.push(write_frame(&case, s)?);
     }
-    while step < total_steps {
-        let next_row = (step / out_steps + 1) * out_steps;
-        let n = sample_steps.min(next_row - step).min(total_steps - step);
+    while !reached(case.state.time(), t_end, dt_now) {
+        let t_now = case.state.time();
+        let next_row = (t_start + rows as f64 * interval).min(t_end);
+        let target = (t_now + opts.sample_interval).min(next_row);
+        let n = (((target - t_now) / dt_now) - 1e-6).ceil().max(1.0) as u64;
         let (patches, waves) = (&case.patches, &case.waves);
         let res = case.model.run(&mut case.state, &mut scratch, n, |t, f| {
             for p in patches {
@@ -869,7 +880,6 @@ fn run_in_pool(
             stopped = Some(describe_failure(&case, &e));
             break;
         }
-        step += n;
         let tt = Instant::now();
         // Force on the head at the last step: the applied loads plus the contact.
         let mut force = scratch
@@ -908,23 +918,40 @@ fn run_in_pool(
                 break;
             }
         }
-        if step % out_steps == 0 || step == total_steps {
+        let at_end = reached(t, t_end, dt_now);
+        if reached(t, next_row, dt_now) || at_end {
+            rows += 1;
             let err = write_rows(&mut case, &mut h, force, &last_kin)?;
             max_err = max_err.max(err);
-            if let (Some(s), Some(vs)) = (&mut series, vtu_steps) {
-                if step % vs == 0 || step == total_steps {
+            if let (Some(s), Some(vi)) = (&mut series, vtu_interval) {
+                if reached(t, t_start + frames as f64 * vi, dt_now) || at_end {
+                    while reached(t, t_start + frames as f64 * vi, dt_now) {
+                        frames += 1;
+                    }
                     files.push(write_frame(&case, s)?);
                 }
             }
             if let Some(pb) = &progress {
-                pb.set_position(step);
+                pb.set_position(((t - t_start) * 1e6) as u64);
                 pb.set_message(format!(
                     "t = {} / {}  dt = {:.3} µs  E err {:.2} %",
                     fmt_ms(t),
                     fmt_ms(config.end_time),
-                    dt * 1e6,
+                    dt_now * 1e6,
                     err
                 ));
+            }
+        }
+        // The stable step of the deformed mesh: lower Δt when it fell below it.
+        match case.model.update_time_step(&mut case.state) {
+            Ok(d) if d != dt_now => {
+                dt_changes += 1;
+                dt_now = d;
+            }
+            Ok(_) => {}
+            Err(e) => {
+                stopped = Some(describe_failure(&case, &e));
+                break;
             }
         }
         t_track += tt.elapsed().as_secs_f64();
@@ -986,6 +1013,8 @@ fn run_in_pool(
         mesh: case.mesh_report[0].clone(),
         elements: nel,
         dt,
+        dt_end: dt_now,
+        dt_changes,
         steps: case.state.step,
         time: case.state.time(),
         end_time: config.end_time,

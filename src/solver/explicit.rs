@@ -725,6 +725,9 @@ pub struct Model {
     /// Composite sub-tetrahedra of every quadratic tetrahedron
     /// ([`Tet10Formulation::Composite`]; empty otherwise).
     composite: Vec<tet10_composite::Reference>,
+    /// Per material: whether its elements take the averaged volume ratio (F-bar; nodal
+    /// pressure, P2/P0, P2/P1, composite) or their own J ([`Solid::admits_f_bar`]).
+    f_bar: Vec<bool>,
 }
 
 /// Nodal-pressure slots: one per (node, material) pair of element corners, in ascending
@@ -1242,6 +1245,7 @@ impl Model {
             }
         }
         let zero = vec![[0.0; 3]; nn];
+        let f_bar = materials.iter().map(Solid::admits_f_bar).collect();
         let mut model = Self {
             mesh,
             materials,
@@ -1273,6 +1277,7 @@ impl Model {
             bound_moduli,
             slots10,
             composite,
+            f_bar,
         };
         model.tet10_len0 = (0..model.mesh.tet10.len())
             .map(|e| {
@@ -1370,12 +1375,17 @@ impl Model {
     /// at the state's displacement, applied with [`Self::set_time_step`] when it is smaller
     /// than Δt by more than 1 % (the safety factor covers the rest, and the tiny drifts of
     /// the mass-scaled elements, which sit at the target step, start no new segments);
-    /// returns the step in use.
+    /// returns the step in use. An inverted element (no positive stable step) leaves Δt
+    /// as it is: the next [`Self::check`] reports it.
     pub fn update_time_step(&mut self, state: &mut SolverState) -> Result<f64, SolverError> {
         if state.displacement.len() != self.mesh.nodes.len() {
             return Err(invalid("state", "sizes do not match this model"));
         }
         let (stable, _, _) = self.stable_time_step(&state.displacement);
+        if !(stable > 0.0 && stable.is_finite()) {
+            // An inverted element (no stable step): the next check names it.
+            return Ok(state.dt);
+        }
         let dt = self.config.safety * stable;
         if dt < 0.99 * state.dt {
             self.set_time_step(dt, state)?;
@@ -1659,8 +1669,10 @@ impl Model {
         let Some((b, vg)) = tet10::current_gradients(&self.tet10_ref[e], &ue) else {
             return 0.0;
         };
-        let (k, mu) = self.bound_moduli[self.mesh.tet10_material[e] as usize];
-        let nodal = self.config.tet10 == Tet10Formulation::NodalPressure;
+        let m = self.mesh.tet10_material[e] as usize;
+        let (k, mu) = self.bound_moduli[m];
+        // The fully integrated volumetric bound also covers a point's own J (no F-bar).
+        let nodal = self.config.tet10 == Tet10Formulation::NodalPressure || !self.f_bar[m];
         let lam =
             tet10::eigenvalue_bound(&b, &vg, self.tet10_v0[e], &self.tet10_mass[e], k, mu, nodal);
         2.0 / lam.sqrt()
@@ -1671,37 +1683,47 @@ impl Model {
     /// is that of the scaled density (Δt'_e = Δt_e sqrt(ρ'_e/ρ_e)).
     pub fn stable_time_step(&self, u: &[[f64; 3]]) -> (f64, ElementKind, usize) {
         let nh = self.mesh.hex.len();
-        let scale = |e: usize| self.time_scale.get(e).copied().unwrap_or(1.0);
-        let mut best = (f64::INFINITY, ElementKind::Hex8, 0);
-        for e in 0..nh {
-            let dt = self.hex_natural_step(e, u) * scale(e);
-            if dt < best.0 {
-                best = (dt, ElementKind::Hex8, e);
-            }
-        }
-        for e in 0..self.mesh.tet.len() {
-            let dt = self.tet_natural_step(e, u) * scale(nh + e);
-            if dt < best.0 {
-                best = (dt, ElementKind::Tet4, e);
-            }
-        }
         let ne = nh + self.mesh.tet.len();
         let base10 = ne + self.shells.len();
-        for e in 0..self.mesh.tet10.len() {
-            let dt = self.tet10_natural_step(e, u) * scale(base10 + e);
+        let scale = |e: usize| self.time_scale.get(e).copied().unwrap_or(1.0);
+        // In parallel; the smallest (Δt, group, element) wins, so ties go to the first
+        // element in the order hexahedra, tetrahedra, quadratic tetrahedra, shells, as in a
+        // serial scan, for any number of threads.
+        let smallest = |n: usize, group: u8, step: &(dyn Fn(usize) -> f64 + Sync)| {
+            (0..n).into_par_iter().map(|e| (step(e), group, e)).reduce(
+                || (f64::INFINITY, group, usize::MAX),
+                |a, b| {
+                    if (b.0, b.2) < (a.0, a.2) || a.0.is_nan() {
+                        b
+                    } else {
+                        a
+                    }
+                },
+            )
+        };
+        let candidates = [
+            smallest(nh, 0, &|e| self.hex_natural_step(e, u) * scale(e)),
+            smallest(self.mesh.tet.len(), 1, &|e| {
+                self.tet_natural_step(e, u) * scale(nh + e)
+            }),
+            smallest(self.mesh.tet10.len(), 2, &|e| {
+                self.tet10_natural_step(e, u) * scale(base10 + e)
+            }),
+            smallest(self.shells.len(), 3, &|sh| {
+                self.shells.natural_step(sh, &self.mesh.nodes, u) * scale(ne + sh)
+            }),
+        ];
+        let mut best = (f64::INFINITY, ElementKind::Hex8, 0);
+        for (dt, group, e) in candidates {
             if dt < best.0 {
-                best = (dt, ElementKind::Tet10, e);
-            }
-        }
-        for sh in 0..self.shells.len() {
-            let dt = self.shells.natural_step(sh, &self.mesh.nodes, u) * scale(ne + sh);
-            if dt < best.0 {
-                let kind = if self.shells.nodes(sh).len() == 3 {
-                    ElementKind::MembraneTri3
-                } else {
-                    ElementKind::MembraneQuad4
+                let kind = match group {
+                    0 => ElementKind::Hex8,
+                    1 => ElementKind::Tet4,
+                    2 => ElementKind::Tet10,
+                    _ if self.shells.nodes(e).len() == 3 => ElementKind::MembraneTri3,
+                    _ => ElementKind::MembraneQuad4,
                 };
-                best = (dt, kind, sh);
+                best = (dt, kind, e);
             }
         }
         best
@@ -2080,7 +2102,7 @@ impl Model {
         e: usize,
         u: &[[f64; 3]],
         v: &[[f64; 3]],
-        corner_j: Option<&[f64; 4]>,
+        volume: tet10::VolumeRatio,
         points: &mut [PointState; 4],
         out: &mut [[f64; 3]],
     ) -> tet10::ElementEval {
@@ -2096,7 +2118,7 @@ impl Model {
             &self.materials[m],
             &self.step_factors[m],
             points,
-            corner_j,
+            volume,
             |rate, vol| {
                 self.bulk_pressure(&Matrix3::from_diagonal_element(rate / 3.0), m, len, vol)
             },
@@ -2113,7 +2135,7 @@ impl Model {
         e: usize,
         u: &[[f64; 3]],
         v: &[[f64; 3]],
-        corner_j: &[f64; 4],
+        corner_j: Option<&[f64; 4]>,
         corner: &mut [PointState; 4],
         inner: &mut [PointState; 4],
         out: &mut [[f64; 3]],
@@ -2288,13 +2310,16 @@ impl Model {
                     .enumerate()
                     .for_each(|(c, ((fc, pc), flc))| {
                         let jbar = |e: usize| {
+                            if !self.f_bar[self.mesh.tet_material[e] as usize] {
+                                return None;
+                            }
                             let s = &self.slots.of[e];
                             let javg = 0.25
                                 * (sj[s[0] as usize]
                                     + sj[s[1] as usize]
                                     + sj[s[2] as usize]
                                     + sj[s[3] as usize]);
-                            (1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e]
+                            Some((1.0 - alpha) * javg + alpha * tv[e] / self.tet_v0[e])
                         };
                         // Pairs share one side-by-side material call where they can (same
                         // results), else one element at a time.
@@ -2304,7 +2329,7 @@ impl Model {
                             if k + 2 <= pc.len() {
                                 let pts: &mut [PointState; 2] =
                                     (&mut pc[k..k + 2]).try_into().expect("two states");
-                                let jb = [Some(jbar(e)), Some(jbar(e + 1))];
+                                let jb = [jbar(e), jbar(e + 1)];
                                 let block = &mut fc[4 * k..4 * k + 8];
                                 if let Some(res) = self.tet_lanes(e, u, v, jb, pts, block) {
                                     for (i, (j, finite, st, bulk)) in res.into_iter().enumerate() {
@@ -2318,7 +2343,7 @@ impl Model {
                                 e,
                                 u,
                                 v,
-                                Some(jbar(e)),
+                                jbar(e),
                                 &mut pc[k],
                                 &mut fc[4 * k..4 * k + 4],
                             );
@@ -2371,12 +2396,13 @@ impl Model {
                 .for_each(|(c, (((fc, pc), ic), flc))| {
                     for (k, (p, q)) in pc.iter_mut().zip(ic.iter_mut()).enumerate() {
                         let e = c * CHUNK + k;
-                        let corner_j = self.slots10.of[e].map(|s| sj[s as usize]);
+                        let corner_j = self.f_bar[self.mesh.tet10_material[e] as usize]
+                            .then(|| self.slots10.of[e].map(|s| sj[s as usize]));
                         let ev = self.composite_element(
                             e,
                             u,
                             v,
-                            &corner_j,
+                            corner_j.as_ref(),
                             p,
                             q,
                             &mut fc[10 * k..10 * k + 10],
@@ -2394,14 +2420,15 @@ impl Model {
                     for (k, p) in pc.iter_mut().enumerate() {
                         let e = c * CHUNK + k;
                         let corner_j = nodal.then(|| self.slots10.of[e].map(|s| sj[s as usize]));
-                        let ev = self.tet10_element(
-                            e,
-                            u,
-                            v,
-                            corner_j.as_ref(),
-                            p,
-                            &mut fc[10 * k..10 * k + 10],
-                        );
+                        let volume = if !self.f_bar[self.mesh.tet10_material[e] as usize] {
+                            tet10::VolumeRatio::Own
+                        } else if let Some(c) = &corner_j {
+                            tet10::VolumeRatio::Corners(c)
+                        } else {
+                            tet10::VolumeRatio::Element
+                        };
+                        let ev =
+                            self.tet10_element(e, u, v, volume, p, &mut fc[10 * k..10 * k + 10]);
                         mark(&mut flc[k], ev.jacobian, ev.finite, ev.stress, ev.bulk);
                     }
                 });

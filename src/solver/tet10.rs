@@ -455,11 +455,24 @@ pub struct ElementEval {
     pub bulk: f64,
 }
 
+/// The volume ratio J̄_g at which an element evaluates its Gauss points
+/// (F̄_g = (J̄_g/J_g)^{1/3} F_g).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum VolumeRatio<'a> {
+    /// The element's V/V0 at every point (P2/P0).
+    Element,
+    /// The linear interpolation J̄_g = Σ_i L_i(ξ_g) J_i of the corner volume ratios J_i
+    /// (P2/P1 nodal pressure).
+    Corners(&'a [f64; 4]),
+    /// Each point's own J_g: plain full integration, for a material that does not admit
+    /// F-bar ([`crate::material::Solid::admits_f_bar`]).
+    Own,
+}
+
 /// Nodal forces (N, into `out`, 10 blocks) of one element (module doc) from its reference
 /// data `r` (V0 = `v0`), nodal displacements `ue` (m) and velocities `ve` (m/s), the
-/// material `mat` with its step factors and the 4 point states, J̄ from `corner_j` (the
-/// corner volume ratios J_i of the P2/P1 nodal pressure, J̄_g = Σ_i L_i(ξ_g) J_i) or, when
-/// `None`, the element's V/V0 (P2/P0); `bulk(ε̇_v, V)` gives the
+/// material `mat` with its step factors and the 4 point states, J̄ from `volume`
+/// ([`VolumeRatio`]); `bulk(ε̇_v, V)` gives the
 /// bulk-viscous pressure q (Pa) and dissipation (J) for the volume rate ε̇_v (1/s) and
 /// volume V (m³). An inverted element (some J_g or J̄ ≤ 0) gets zero forces and leaves its
 /// states untouched.
@@ -473,7 +486,7 @@ pub fn element_forces<M, B>(
     mat: &M,
     step: &crate::material::StepFactors,
     points: &mut [crate::material::PointState; 4],
-    corner_j: Option<&[f64; 4]>,
+    volume: VolumeRatio,
     bulk: B,
     out: &mut [[f64; 3]],
 ) -> ElementEval
@@ -494,13 +507,15 @@ where
     let vol: f64 = (0..4).map(|g| r.w0[g] * jg[g]).sum();
     // J̄ at each Gauss point: the element's V/V0 (P2/P0), or the linear interpolation of
     // the corner values (P2/P1, nodal pressure).
-    let jbar: [f64; 4] = match corner_j {
-        None => [vol / v0; 4],
-        Some(c) => std::array::from_fn(|g| {
+    let jbar: [f64; 4] = match volume {
+        VolumeRatio::Element => [vol / v0; 4],
+        VolumeRatio::Corners(c) => std::array::from_fn(|g| {
             let l = &GAUSS_POINTS[g];
             l[0] * c[0] + l[1] * c[1] + l[2] * c[2] + l[3] * c[3]
         }),
+        VolumeRatio::Own => jg,
     };
+    let own = matches!(volume, VolumeRatio::Own);
     let jm = jbar.iter().fold(jmin, |a, &b| a.min(b));
     if jm.is_nan() || jm <= 0.0 {
         out[..10].fill([0.0; 3]);
@@ -540,8 +555,14 @@ where
     out[..10].fill([0.0; 3]);
     let mut avg = Matrix3::<f64>::zeros();
     for g in 0..4 {
-        let fbar = fg[g] * super::kernel::cbrt(jbar[g] / jg[g]);
-        let lbar = lg[g] + Matrix3::identity() * ((rate - lg[g].trace()) / 3.0);
+        let (fbar, lbar) = if own {
+            (fg[g], lg[g])
+        } else {
+            (
+                fg[g] * super::kernel::cbrt(jbar[g] / jg[g]),
+                lg[g] + Matrix3::identity() * ((rate - lg[g].trace()) / 3.0),
+            )
+        };
         let s6 = mat.cauchy_stress_sym6(&fbar, &lbar, step, &mut points[g]);
         let sig = from_sym6(&s6);
         let vg = r.w0[g] * jg[g];

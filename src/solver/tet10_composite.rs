@@ -216,7 +216,8 @@ pub fn corner_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -
 /// reference data `r`, reference nodes `x0` (m), nodal displacements `ue` (m) and
 /// velocities `ve` (m/s), the material `mat` with its step factors, the 8 point states
 /// (`corner` for sub-tetrahedra 0–3, `inner` for 4–7) and the corner volume ratios
-/// `corner_j` of its slots; `bulk(ε̇_v, V)` gives the bulk-viscous pressure q (Pa) and
+/// `corner_j` of its slots (`None`: each sub-tetrahedron at its own J, plain kinematics for
+/// a material that does not admit F-bar, [`Solid::admits_f_bar`]); `bulk(ε̇_v, V)` gives the bulk-viscous pressure q (Pa) and
 /// dissipation (J) of a sub-tetrahedron with volume rate ε̇_v (1/s) and volume V (m³). An
 /// inverted element (some J_k or J̄_k ≤ 0) gets zero forces and leaves its states
 /// untouched.
@@ -230,7 +231,7 @@ pub fn element_forces<B>(
     step: &StepFactors,
     corner: &mut [PointState; 4],
     inner: &mut [PointState; 4],
-    corner_j: &[f64; 4],
+    corner_j: Option<&[f64; 4]>,
     bulk: B,
     out: &mut [[f64; 3]],
 ) -> super::tet10::ElementEval
@@ -250,8 +251,13 @@ where
         d[k] = dk;
         vol[k] = v;
         jk[k] = v / r.v0[k];
-        let l = &r.lc[k];
-        jb[k] = l[0] * corner_j[0] + l[1] * corner_j[1] + l[2] * corner_j[2] + l[3] * corner_j[3];
+        jb[k] = match corner_j {
+            Some(c) => {
+                let l = &r.lc[k];
+                l[0] * c[0] + l[1] * c[1] + l[2] * c[2] + l[3] * c[3]
+            }
+            None => jk[k],
+        };
         jm = jm.min(jk[k]).min(jb[k]);
     }
     out[..10].fill([0.0; 3]);
@@ -275,7 +281,11 @@ where
         let f = super::kernel::identity_plus(&g);
         let lv = super::kernel::outer_sum_nodes(&vs, &d[k]);
         lk[k] = super::kernel::velocity_gradient(&lv, 1.0 / vol[k]);
-        fbar[k] = f * super::kernel::cbrt(jb[k] / jk[k]);
+        fbar[k] = if corner_j.is_some() {
+            f * super::kernel::cbrt(jb[k] / jk[k])
+        } else {
+            f
+        };
     }
     let half = |a: &[Matrix3<f64>; 8], h: usize| -> [Matrix3<f64>; 4] {
         std::array::from_fn(|i| a[4 * h + i])
