@@ -490,3 +490,55 @@ fn gas_structures_stay_linear_under_all() {
     }
     assert!(gas > 0 && other_linear == 0, "{gas} gas elements");
 }
+
+/// A ball of scalp (a bone core for the skull kinematics; every element mass-scaled to
+/// one step, so that any compression lowers the stable step) pushed by 100 N on a 10 mm
+/// patch: as the scalp under the push compresses, the runner lowers Δt (summary, report,
+/// energy rows; never raised), rows follow at whole steps of the current Δt, the energy
+/// account stays exact and the run ends at the end time.
+#[test]
+fn the_step_falls_with_the_deformed_mesh() {
+    let dir = tempfile::tempdir().unwrap();
+    let labels = layered_ball(dir.path(), &[(8.0, "skull_table"), (20.0, "skin")]);
+    let mut c = config(
+        &labels,
+        &[],
+        vec![LoadSpec::Force {
+            csv: None,
+            peak: Some(100.0),
+            duration: Some(1e-3),
+            direction: [0.0, -1.0, 0.0],
+            radius: 0.01,
+            site: None,
+        }],
+        0.5e-3,
+    );
+    c.output.interval = 0.05e-3;
+    c.brain = Some(vec!["skin".into()]);
+    c.mass_scaling_dt = Some(5e-6);
+    c.sensors = Some(vec![SensorSpec {
+        name: "scalp".into(),
+        position: at([0.0, 14.0, 0.0]),
+    }]);
+    let s = run(&c, &quiet(dir.path())).unwrap();
+    println!(
+        "dt {:e} -> {:e} s in {} changes, t = {:e} s, {} steps",
+        s.dt, s.dt_end, s.dt_changes, s.time, s.steps
+    );
+    assert!(s.stopped.is_none(), "{:?}", s.stopped);
+    assert!(s.dt_changes > 0 && s.dt_end < 0.99 * s.dt, "{s:?}");
+    assert!(s.time >= 0.5e-3 - 1e-6 * s.dt_end && s.time < 0.5e-3 + s.dt_end);
+    let (head, rows) =
+        headmodel::scenario::history::read_csv(&dir.path().join("energy.csv")).unwrap();
+    let col = |n: &str| head.iter().position(|h| h.contains(n)).unwrap();
+    let (ct, ce) = (col("time step"), col("balance"));
+    for w in rows.windows(2) {
+        println!("t = {:e} s: dt = {:e} s", w[1][0], w[1][ct]);
+        assert!(w[1][0] > w[0][0] && w[1][ct] <= w[0][ct], "{w:?}");
+    }
+    let last = rows.last().unwrap();
+    assert!((last[ct] - s.dt_end).abs() <= 1e-9 * s.dt_end);
+    assert!(rows.iter().all(|r| r[ce].abs() < 1e-9), "energy balance");
+    let report = std::fs::read_to_string(dir.path().join("report.txt")).unwrap();
+    assert!(report.contains("lowered"), "{report}");
+}

@@ -181,14 +181,9 @@ impl SkullKinematics {
                 ),
             });
         }
-        let (time, back) = if state.step > 0 {
-            (
-                state.t0 + (state.step as f64 - 0.5) * state.dt,
-                0.5 * state.dt,
-            )
-        } else {
-            (state.time(), 0.0)
-        };
+        // The half step t_n − Δt_{n−1}/2 of the last half-step velocities.
+        let back = 0.5 * state.last_step();
+        let time = state.time() - back;
         if let Some(prev) = &self.last {
             if time <= prev.time {
                 return Err(InjuryError::TimeNotIncreasing {

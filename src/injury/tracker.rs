@@ -594,12 +594,10 @@ impl InjuryTracker {
                 ),
             });
         }
-        let (time, back) = if state.step > 0 {
-            // t_n = t0 + n Δt with n = step − 1, as the solver counts time.
-            (state.t0 + (state.step - 1) as f64 * state.dt, state.dt)
-        } else {
-            (state.time(), 0.0)
-        };
+        // The time of the last force evaluation, t_{n−1} = t_n − Δt_{n−1}, as the solver
+        // counts time.
+        let back = state.last_step();
+        let time = state.time() - back;
         let u = &state.displacement[..];
         let v = &state.velocity[..];
         let measure = self.options.strain_measure;

@@ -691,18 +691,28 @@ fn run_in_pool(
             case.sensors.sensors().len()
         );
     }
-    // Rows at the first step at or after t0 + k × the output interval; injury samples
-    // (and a check of the step against the deformed mesh) every sample interval and at
-    // every row (a chunk ends at the next row); VTU frames at the first row at or after
-    // each VTU time, and at the end. Times, not step counts, because the step falls
-    // when the deforming mesh's stable step does (`Model::update_time_step`).
-    let t_start = case.state.time();
-    let t_end = t_start + config.end_time;
+    // Rows every `out_steps` steps (the output interval rounded to whole steps of the
+    // current Δt); injury samples, and a check of Δt against the stable step of the
+    // deformed mesh (`Model::update_time_step`, which may lower it), every `sample_steps`
+    // steps and at every row (a chunk ends at the next row); VTU frames every
+    // `rows_per_frame` rows and at the end. The run ends at the first step at or after the
+    // end time.
+    let t_end = case.state.time() + config.end_time;
     let interval = config.output.interval;
     let vtu_interval = config.output.vtu_interval;
+    let whole_steps = |dt: f64| {
+        let out = ((interval / dt).round() as u64).max(1);
+        (
+            out,
+            ((opts.sample_interval / dt).round() as u64).clamp(1, out),
+        )
+    };
+    let (mut out_steps, mut sample_steps) = whole_steps(dt);
+    let rows_per_frame =
+        vtu_interval.map(|v| (((v / dt).round() as u64).max(1)).div_ceil(out_steps));
     // A time is reached when the step that lands on it does, up to rounding.
     let reached = |t: f64, target: f64, dt: f64| t + 1e-6 * dt >= target;
-    let (mut rows, mut frames) = (1u64, 1u64);
+    let (mut rows, mut since_row) = (0u64, 0u64);
     let (mut dt_changes, mut dt_now) = (0u32, dt);
     let names: Vec<String> = case.sensors.names().iter().map(|s| s.to_string()).collect();
     let mut h = open_histories(dir, &names)?;
@@ -863,10 +873,12 @@ fn run_in_pool(
         files.push(write_frame(&case, s)?);
     }
     while !reached(case.state.time(), t_end, dt_now) {
-        let t_now = case.state.time();
-        let next_row = (t_start + rows as f64 * interval).min(t_end);
-        let target = (t_now + opts.sample_interval).min(next_row);
-        let n = (((target - t_now) / dt_now) - 1e-6).ceil().max(1.0) as u64;
+        let left = (((t_end - case.state.time()) / dt_now) - 1e-6)
+            .ceil()
+            .max(1.0) as u64;
+        let n = sample_steps
+            .min(out_steps.saturating_sub(since_row).max(1))
+            .min(left);
         let (patches, waves) = (&case.patches, &case.waves);
         let res = case.model.run(&mut case.state, &mut scratch, n, |t, f| {
             for p in patches {
@@ -918,21 +930,20 @@ fn run_in_pool(
                 break;
             }
         }
+        since_row += n;
         let at_end = reached(t, t_end, dt_now);
-        if reached(t, next_row, dt_now) || at_end {
+        if since_row >= out_steps || at_end {
             rows += 1;
+            since_row = 0;
             let err = write_rows(&mut case, &mut h, force, &last_kin)?;
             max_err = max_err.max(err);
-            if let (Some(s), Some(vi)) = (&mut series, vtu_interval) {
-                if reached(t, t_start + frames as f64 * vi, dt_now) || at_end {
-                    while reached(t, t_start + frames as f64 * vi, dt_now) {
-                        frames += 1;
-                    }
+            if let (Some(s), Some(k)) = (&mut series, rows_per_frame) {
+                if rows % k == 0 || at_end {
                     files.push(write_frame(&case, s)?);
                 }
             }
             if let Some(pb) = &progress {
-                pb.set_position(((t - t_start) * 1e6) as u64);
+                pb.set_position(((t - (t_end - config.end_time)) * 1e6) as u64);
                 pb.set_message(format!(
                     "t = {} / {}  dt = {:.3} µs  E err {:.2} %",
                     fmt_ms(t),
@@ -947,6 +958,7 @@ fn run_in_pool(
             Ok(d) if d != dt_now => {
                 dt_changes += 1;
                 dt_now = d;
+                (out_steps, sample_steps) = whole_steps(d);
             }
             Ok(_) => {}
             Err(e) => {

@@ -24,13 +24,26 @@
 //! cure it at this ratio: α K re-imposes the element constraint, so α = 0.2 locks again
 //! (α must be ≪ G/K). A pressure stabilisation is not implemented.
 //!
+//! **Which materials take the averaged volume ratio.** Nodal pressure, and the F-bar of
+//! the quadratic formulations below, apply to the materials that admit F-bar
+//! ([`Solid::admits_f_bar`]); the transversely isotropic bone (skull tables, diploë,
+//! vertebrae, K/G ≤ 12) keeps each element's (or point's) own J. Its volumetric strain
+//! drives the anisotropic stress (C : I) tr ε / 3, so evaluating it at F̄ gives the tangent
+//! Bᵀ C B + (1/3) Bᵀ (C : I) (m̄ − m)ᵀ, which is not symmetric: the internal forces are
+//! not conservative, and the non-symmetric part (8 % of the diagonal for the vertebrae)
+//! makes a flutter that grows at any time step (it broke the Nahum run on the paper's mixed
+//! mesh near the neck). tests/solver_symmetry.rs checks that the tangent at rest, and the
+//! relaxed one of the viscoelastic materials, is symmetric for every library material and
+//! element formulation.
+//!
 //! **Mass and time step.** Row-sum lumped mass m_I = Σ_e ρ_e V0_e / n_e (kg). Element stable
 //! step Δt_e = L_e / c_e (s), c = sqrt((K + 4G/3)/ρ) from the material, L the characteristic
 //! length ([`hex8::characteristic_length`]: V/A_max capped by the Flanagan–Belytschko
 //! eigenvalue bound; [`tet4::characteristic_length`]: the smallest altitude); Δt = safety ·
 //! min_e Δt_e unless given. [`Model::stable_time_step`] gives the step of a deformed state;
-//! [`Model::update_time_step`] (between chunks of steps) lowers Δt to safety × that step
-//! when the mesh has deformed enough, and [`Model::set_time_step`] sets it. Time stays
+//! [`Model::update_time_step`] (between chunks of steps; the scenario runner calls it after
+//! every injury sample, the FMU not yet) lowers Δt to safety × that step when the mesh has
+//! deformed enough, and [`Model::set_time_step`] sets it. Time stays
 //! exact: each change starts a constant-Δt segment at t_seg (the time reached), and
 //! t_n = t_seg + (n − n_seg) Δt from the integer step counter ([`SolverState::time`]); the
 //! first step of a segment advances the velocities by (Δt_old + Δt)/2 (variable-step
@@ -583,6 +596,18 @@ impl SolverState {
     /// of Δt from the start of the current constant-Δt segment (integer counter).
     pub fn time(&self) -> f64 {
         self.t0 + (self.step - self.segment_start) as f64 * self.dt
+    }
+
+    /// Length Δt_{n−1} = t_n − t_{n−1} (s) of the last step taken: Δt in a segment, the
+    /// previous segment's step right after a change, 0 before the first step.
+    pub fn last_step(&self) -> f64 {
+        if self.step == 0 {
+            0.0
+        } else if self.step > self.segment_start {
+            self.dt
+        } else {
+            self.previous_dt
+        }
     }
 }
 
