@@ -644,3 +644,56 @@ fn quadratic_order_needs_tetrahedra() {
     assert!(!headmodel::cosim::mesh_order(1, 1).unwrap());
     assert!(headmodel::cosim::mesh_order(2, 2).unwrap());
 }
+
+/// With every element mass-scaled to one step (a 40 µs target on the 12 mm mesh), a hard
+/// push compresses the scalp under the patch and the stable step falls: the FMU lowers Δt
+/// after the DoStep that found it (output `solver.dt`), keeps the solver time within one
+/// step of the communication time, and a restored FMU state brings its own Δt back, so
+/// the steps after it repeat bit for bit.
+#[test]
+fn the_step_falls_with_the_deformed_mesh_and_restores_with_the_state() {
+    let mut sim = HeadSimulation::new("t", None);
+    sim.set_reals(&[(vr::ELEMENT_SIZE, H), (vr::MASS_SCALING_TARGET, 4e-5)])
+        .unwrap();
+    sim.set_integers(&[(vr::THREADS, 2)]).unwrap();
+    sim.setup_experiment(0.0, Some(0.01)).unwrap();
+    sim.enter_initialization_mode().unwrap();
+    sim.exit_initialization_mode().unwrap();
+    let dt0 = sim.get_real(vr::TIME_STEP).unwrap();
+    sim.set_reals(&[(vr::FORCE[1], -500.0)]).unwrap();
+    let mut t = 0.0;
+    let mut saved = None;
+    let mut dts = Vec::new();
+    for k in 0..20 {
+        if k == 5 {
+            saved = Some((sim.get_fmu_state().unwrap(), t));
+        }
+        sim.do_step(t, COMM).unwrap();
+        t += COMM;
+        let dt = sim.get_real(vr::TIME_STEP).unwrap();
+        let ts = sim.get_real(vr::SOLVER_TIME).unwrap();
+        assert!(ts <= t + 1e-9 * t && t - ts < dt + 1e-12, "{ts} vs {t}");
+        dts.push(dt);
+    }
+    assert!(*dts.last().unwrap() < 0.99 * dt0, "{dts:?}");
+    assert!(
+        dts.windows(2).all(|w| w[1] <= w[0]),
+        "never raised: {dts:?}"
+    );
+    let end = sim.solver_state().unwrap().clone();
+    // Back to k = 5: that state's Δt, and the same steps again.
+    let (state, t5) = saved.unwrap();
+    sim.set_fmu_state(&state).unwrap();
+    assert_eq!(sim.get_real(vr::TIME_STEP).unwrap(), dts[4]);
+    let mut t = t5;
+    for _ in 5..20 {
+        sim.do_step(t, COMM).unwrap();
+        t += COMM;
+    }
+    let again = sim.solver_state().unwrap();
+    assert_eq!(again.step, end.step);
+    assert_eq!(again.dt.to_bits(), end.dt.to_bits());
+    for (a, b) in again.displacement.iter().zip(&end.displacement) {
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+    }
+}

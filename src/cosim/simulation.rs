@@ -23,7 +23,10 @@
 //! (value, from the solver time at which it was first used) in the state, so p_in(t − d/c)
 //! is exact after any number of steps, restores and deserialisations.
 //!
-//! **Stepping.** The solver has a fixed step Δt (explicit central difference). A DoStep
+//! **Stepping.** The solver has a step Δt (explicit central difference), constant within a
+//! DoStep; after each DoStep it is lowered when the stable step of the deformed mesh fell
+//! below it ([`crate::solver::Model::update_time_step`]; a new constant-Δt segment from
+//! t0 = the time reached; restored FMU states bring their own Δt). A DoStep
 //! from t_c to t_c + h performs the solver steps n with t0 + n Δt < t0 + N Δt, where
 //! N = ⌊(t_c + h − t0)/Δt + ε⌋ and ε = [`COMM_TOLERANCE_STEPS`] = 10⁻³: the communication
 //! time is rounded *down* to whole solver steps, within ε Δt. No shorter last step is taken
@@ -596,6 +599,10 @@ impl HeadSimulation {
         self.ensure_built(&params)?;
         let b = self.built.as_mut().expect("built above");
         let mut state = b.initial.clone();
+        // A model reused after a reset may have lowered its step: back to the initial one.
+        b.model
+            .set_time_step(state.dt, &mut state)
+            .map_err(|e| CosimError::Step(e.to_string()))?;
         state.t0 = self.snap.start_time;
         self.snap.injury = b.tracker.as_mut().map(|t| {
             t.reset();
@@ -1059,8 +1066,9 @@ impl HeadSimulation {
                 )));
             }
         }
+        // Steps of the current constant-Δt segment (from t0 at step segment_start).
         let target = ((t_end - state.t0) / dt + COMM_TOLERANCE_STEPS).floor();
-        let target = if target > 0.0 { target as u64 } else { 0 };
+        let target = state.segment_start + if target > 0.0 { target as u64 } else { 0 };
         let steps = target.saturating_sub(state.step);
         // Record the overpressure from the solver time of the first step using it.
         let p_in = self.snap.inputs.blast_pressure;
@@ -1108,7 +1116,13 @@ impl HeadSimulation {
                     }
                 }
             }
-            model.check(state, scratch).map_err(|e| e.to_string())
+            model.check(state, scratch).map_err(|e| e.to_string())?;
+            // The stable step of the deformed mesh: lower Δt for the next DoStep when it
+            // fell below it.
+            model
+                .update_time_step(state)
+                .map(|_| ())
+                .map_err(|e| e.to_string())
         });
         if let Err(e) = result {
             self.snap.terminate_requested = true;
@@ -1415,6 +1429,10 @@ impl HeadSimulation {
                     m.tet.len()
                 )));
             }
+            // The model takes the snapshot's step (lowered as its mesh deformed, or not yet).
+            b.model
+                .set_time_step(st.dt, &mut st.clone())
+                .map_err(|e| CosimError::Snapshot(e.to_string()))?;
             // Fresh buffers: the failure records of a failed run must not survive.
             b.scratch = b.model.scratch();
             match (b.tracker.as_mut(), &s.injury) {
