@@ -313,7 +313,17 @@ fn tetrahedral_mesh_steps_through_the_fmu() {
         let mut s = f.instantiate(&format!("tet{k}"), &setup).unwrap();
         assert_eq!(s.get_integers(&ints).unwrap(), [2, order, 0]);
         rows.push(by_microsecond(&run(&mut s, steps, &out).unwrap()));
-        assert_eq!(s.get_integers(&ints).unwrap(), [2, order, 400]);
+        // 400 steps of the 1 µs mass-scaling target; the quadratic mesh may take more,
+        // its step lowered after a DoStep as its sub-tetrahedra deform.
+        let [method, o, n] = s.get_integers(&ints).unwrap()[..] else {
+            panic!("three integers")
+        };
+        assert_eq!([method, o], [2, order]);
+        if order == 1 {
+            assert_eq!(n, 400);
+        } else {
+            assert!(n >= 400, "{n} steps");
+        }
     }
     assert_eq!(rows[0][&200], rows[1][&200]);
     assert_eq!(rows[0][&400], rows[1][&400]);
