@@ -274,8 +274,8 @@ impl Solid {
     /// a pressure, so the F-bar tangent (1/3) Bᵀ (C : I) (m̄ − m)ᵀ is not symmetric (8 % of
     /// its diagonal for the vertebrae, tests/solver_symmetry.rs). Such a tangent has
     /// complex eigenvalue pairs, a flutter that grows at any time step; the solver gives
-    /// those elements their own J (plain kinematics), which a compressible bone can take
-    /// without locking.
+    /// those elements their own J (plain kinematics); the library's bone is compressible
+    /// enough (Voigt K/G ≤ 12) and strains little, so that locks little.
     #[inline]
     pub fn admits_f_bar(&self) -> bool {
         !matches!(self, Solid::TransverselyIsotropic(_))

@@ -42,8 +42,8 @@
 //! eigenvalue bound; [`tet4::characteristic_length`]: the smallest altitude); Δt = safety ·
 //! min_e Δt_e unless given. [`Model::stable_time_step`] gives the step of a deformed state;
 //! [`Model::update_time_step`] (between chunks of steps; the scenario runner calls it after
-//! every injury sample, the FMU not yet) lowers Δt to safety × that step when the mesh has
-//! deformed enough, and [`Model::set_time_step`] sets it. Time stays
+//! every injury sample, the FMU after every DoStep) lowers Δt to safety × that step when the
+//! mesh has deformed enough, and [`Model::set_time_step`] sets it. Time stays
 //! exact: each change starts a constant-Δt segment at t_seg (the time reached), and
 //! t_n = t_seg + (n − n_seg) Δt from the integer step counter ([`SolverState::time`]); the
 //! first step of a segment advances the velocities by (Δt_old + Δt)/2 (variable-step
@@ -1711,45 +1711,51 @@ impl Model {
         let ne = nh + self.mesh.tet.len();
         let base10 = ne + self.shells.len();
         let scale = |e: usize| self.time_scale.get(e).copied().unwrap_or(1.0);
-        // In parallel; the smallest (Δt, group, element) wins, so ties go to the first
-        // element in the order hexahedra, tetrahedra, quadratic tetrahedra, shells, as in a
-        // serial scan, for any number of threads.
-        let smallest = |n: usize, group: u8, step: &(dyn Fn(usize) -> f64 + Sync)| {
-            (0..n).into_par_iter().map(|e| (step(e), group, e)).reduce(
-                || (f64::INFINITY, group, usize::MAX),
-                |a, b| {
-                    if (b.0, b.2) < (a.0, a.2) || a.0.is_nan() {
-                        b
-                    } else {
-                        a
-                    }
-                },
+        // In parallel; the smallest (Δt, element) of each group wins and the groups are
+        // taken in the order hexahedra, tetrahedra, quadratic tetrahedra, shells, so ties
+        // go to the first element of a serial scan, for any number of threads.
+        let smallest = |n: usize, step: &(dyn Fn(usize) -> f64 + Sync)| {
+            (0..n).into_par_iter().map(|e| (step(e), e)).reduce(
+                || (f64::INFINITY, usize::MAX),
+                |a, b| if b < a || a.0.is_nan() { b } else { a },
             )
         };
+        let shell_kind = |sh: usize| {
+            if self.shells.nodes(sh).len() == 3 {
+                ElementKind::MembraneTri3
+            } else {
+                ElementKind::MembraneQuad4
+            }
+        };
         let candidates = [
-            smallest(nh, 0, &|e| self.hex_natural_step(e, u) * scale(e)),
-            smallest(self.mesh.tet.len(), 1, &|e| {
-                self.tet_natural_step(e, u) * scale(nh + e)
-            }),
-            smallest(self.mesh.tet10.len(), 2, &|e| {
-                self.tet10_natural_step(e, u) * scale(base10 + e)
-            }),
-            smallest(self.shells.len(), 3, &|sh| {
-                self.shells.natural_step(sh, &self.mesh.nodes, u) * scale(ne + sh)
-            }),
+            (
+                ElementKind::Hex8,
+                smallest(nh, &|e| self.hex_natural_step(e, u) * scale(e)),
+            ),
+            (
+                ElementKind::Tet4,
+                smallest(self.mesh.tet.len(), &|e| {
+                    self.tet_natural_step(e, u) * scale(nh + e)
+                }),
+            ),
+            (
+                ElementKind::Tet10,
+                smallest(self.mesh.tet10.len(), &|e| {
+                    self.tet10_natural_step(e, u) * scale(base10 + e)
+                }),
+            ),
         ];
         let mut best = (f64::INFINITY, ElementKind::Hex8, 0);
-        for (dt, group, e) in candidates {
+        for (kind, (dt, e)) in candidates {
             if dt < best.0 {
-                let kind = match group {
-                    0 => ElementKind::Hex8,
-                    1 => ElementKind::Tet4,
-                    2 => ElementKind::Tet10,
-                    _ if self.shells.nodes(e).len() == 3 => ElementKind::MembraneTri3,
-                    _ => ElementKind::MembraneQuad4,
-                };
                 best = (dt, kind, e);
             }
+        }
+        let (dt, sh) = smallest(self.shells.len(), &|sh| {
+            self.shells.natural_step(sh, &self.mesh.nodes, u) * scale(ne + sh)
+        });
+        if dt < best.0 {
+            best = (dt, shell_kind(sh), sh);
         }
         best
     }

@@ -217,8 +217,8 @@ pub fn corner_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -
 /// velocities `ve` (m/s), the material `mat` with its step factors, the 8 point states
 /// (`corner` for sub-tetrahedra 0–3, `inner` for 4–7) and the corner volume ratios
 /// `corner_j` of its slots (`None`: each sub-tetrahedron at its own J, plain kinematics for
-/// a material that does not admit F-bar, [`Solid::admits_f_bar`]); `bulk(ε̇_v, V)` gives the bulk-viscous pressure q (Pa) and
-/// dissipation (J) of a sub-tetrahedron with volume rate ε̇_v (1/s) and volume V (m³). An
+/// a material that does not admit F-bar, [`Solid::admits_f_bar`]); `bulk(ε̇_v, V)` gives
+/// the bulk-viscous pressure q (Pa) and dissipation (J) of a sub-tetrahedron with volume rate ε̇_v (1/s) and volume V (m³). An
 /// inverted element (some J_k or J̄_k ≤ 0) gets zero forces and leaves its states
 /// untouched.
 #[allow(clippy::too_many_arguments)]
