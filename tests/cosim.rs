@@ -451,7 +451,7 @@ fn quadratic_mesh_steps_equal_the_library_loop() {
     sim.enter_initialization_mode().unwrap();
     sim.exit_initialization_mode().unwrap();
     assert_eq!(sim.get_integer(vr::MESH_ORDER).unwrap(), 2);
-    let model = sim.model().unwrap().clone();
+    let mut model = sim.model().unwrap().clone();
     // The library's mixed mesh of the same head: the model is built from it.
     let table = StructureTable::default_table();
     let (labels, compartments) = headmodel::anatomy::default_head().unwrap();
@@ -551,6 +551,9 @@ fn quadratic_mesh_steps_equal_the_library_loop() {
                 tracker.update(&model, &state, &scratch).unwrap();
             }
         }
+        // As the FMU after every DoStep: the step (and variable mass scaling) of the
+        // deformed mesh.
+        model.update_time_step(&mut state).unwrap();
     }
     assert_eq!(
         sim.solver_state().unwrap(),
@@ -646,12 +649,13 @@ fn quadratic_order_needs_tetrahedra() {
 }
 
 /// With every element mass-scaled to one step (a 40 µs target on the 12 mm mesh), a hard
-/// push compresses the scalp under the patch and the stable step falls: the FMU lowers Δt
-/// after the DoStep that found it (output `solver.dt`), keeps the solver time within one
-/// step of the communication time, and a restored FMU state brings its own Δt back, so
-/// the steps after it repeat bit for bit.
+/// push compresses the scalp under the patch and the elements' stable steps fall: variable
+/// mass scaling re-scales them after each DoStep, so Δt stays at the target (output
+/// `solver.dt`) while the added mass (output `solver.addedMass`) rises; the solver time
+/// stays within one step of the communication time, and a restored FMU state brings its
+/// own masses back, so the steps after it repeat bit for bit.
 #[test]
-fn the_step_falls_with_the_deformed_mesh_and_restores_with_the_state() {
+fn variable_mass_scaling_keeps_the_step_and_restores_with_the_state() {
     let mut sim = HeadSimulation::new("t", None);
     sim.set_reals(&[(vr::ELEMENT_SIZE, H), (vr::MASS_SCALING_TARGET, 4e-5)])
         .unwrap();
@@ -660,10 +664,12 @@ fn the_step_falls_with_the_deformed_mesh_and_restores_with_the_state() {
     sim.enter_initialization_mode().unwrap();
     sim.exit_initialization_mode().unwrap();
     let dt0 = sim.get_real(vr::TIME_STEP).unwrap();
+    let added0 = sim.get_real(vr::ADDED_MASS).unwrap();
+    assert_eq!(dt0, 4e-5);
     sim.set_reals(&[(vr::FORCE[1], -500.0)]).unwrap();
     let mut t = 0.0;
     let mut saved = None;
-    let mut dts = Vec::new();
+    let mut added = Vec::new();
     for k in 0..20 {
         if k == 5 {
             saved = Some((sim.get_fmu_state().unwrap(), t));
@@ -673,18 +679,21 @@ fn the_step_falls_with_the_deformed_mesh_and_restores_with_the_state() {
         let dt = sim.get_real(vr::TIME_STEP).unwrap();
         let ts = sim.get_real(vr::SOLVER_TIME).unwrap();
         assert!(ts <= t + 1e-9 * t && t - ts < dt + 1e-12, "{ts} vs {t}");
-        dts.push(dt);
+        assert_eq!(dt, dt0, "the step stays at the target");
+        added.push(sim.get_real(vr::ADDED_MASS).unwrap());
     }
-    assert!(*dts.last().unwrap() < 0.99 * dt0, "{dts:?}");
+    println!("added mass {added0} % → {added:?} %");
+    assert!(*added.last().unwrap() > added0, "{added:?}");
     assert!(
-        dts.windows(2).all(|w| w[1] <= w[0]),
-        "never raised: {dts:?}"
+        added.windows(2).all(|w| w[1] >= w[0]),
+        "never lowered: {added:?}"
     );
     let end = sim.solver_state().unwrap().clone();
-    // Back to k = 5: that state's Δt, and the same steps again.
+    assert!(!end.rescaled.is_empty());
+    // Back to k = 5: that state's masses, and the same steps again.
     let (state, t5) = saved.unwrap();
     sim.set_fmu_state(&state).unwrap();
-    assert_eq!(sim.get_real(vr::TIME_STEP).unwrap(), dts[4]);
+    assert_eq!(sim.get_real(vr::ADDED_MASS).unwrap(), added[4]);
     let mut t = t5;
     for _ in 5..20 {
         sim.do_step(t, COMM).unwrap();
@@ -692,8 +701,15 @@ fn the_step_falls_with_the_deformed_mesh_and_restores_with_the_state() {
     }
     let again = sim.solver_state().unwrap();
     assert_eq!(again.step, end.step);
-    assert_eq!(again.dt.to_bits(), end.dt.to_bits());
+    assert_eq!(again.rescaled_nodes, end.rescaled_nodes);
     for (a, b) in again.displacement.iter().zip(&end.displacement) {
         assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
     }
+    // The report's sum is rebuilt from the element list on restore (equal to rounding).
+    let a = sim.get_real(vr::ADDED_MASS).unwrap();
+    assert!(
+        (a - added[19]).abs() <= 1e-12 * added[19],
+        "{a} vs {}",
+        added[19]
+    );
 }

@@ -89,6 +89,7 @@ fn config(labels: &Path, quadratic: &[&str], loads: Vec<LoadSpec>, end: f64) -> 
         loads,
         end_time: end,
         mass_scaling_dt: None,
+        mass_scaling_variable: true,
         sensors: Some(vec![
             SensorSpec {
                 name: "centre".into(),
@@ -493,9 +494,11 @@ fn gas_structures_stay_linear_under_all() {
 
 /// A ball of scalp (a bone core for the skull kinematics; every element mass-scaled to
 /// one step, so that any compression lowers the stable step) pushed by 100 N on a 10 mm
-/// patch: as the scalp under the push compresses, the runner lowers Δt (summary, report,
-/// energy rows; never raised), rows follow at whole steps of the current Δt, the energy
-/// account stays exact and the run ends at the end time.
+/// patch. With mass scaling fixed at set-up, as the scalp under the push compresses, the
+/// runner lowers Δt (summary, report, energy rows; never raised), rows follow at whole
+/// steps of the current Δt, the energy account stays exact and the run ends at the end
+/// time. With variable mass scaling (the default) Δt stays at the target and the added
+/// mass rises instead (summary, report, energy rows; never lowered).
 #[test]
 fn the_step_falls_with_the_deformed_mesh() {
     let dir = tempfile::tempdir().unwrap();
@@ -520,6 +523,38 @@ fn the_step_falls_with_the_deformed_mesh() {
         name: "scalp".into(),
         position: at([0.0, 14.0, 0.0]),
     }]);
+    // Variable mass scaling: the step stays, the added mass rises.
+    let vdir = tempfile::tempdir().unwrap();
+    let v = run(&c, &quiet(vdir.path())).unwrap();
+    println!(
+        "variable: dt {:e} -> {:e} s, added mass {:.5} % -> {:.5} %",
+        v.dt, v.dt_end, v.added_mass_percent_setup, v.added_mass_percent
+    );
+    assert!(v.stopped.is_none(), "{:?}", v.stopped);
+    assert!(
+        v.dt_changes == 0 && v.dt_end == v.dt && v.dt == 5e-6,
+        "{v:?}"
+    );
+    assert!(v.added_mass_percent > v.added_mass_percent_setup, "{v:?}");
+    let (head, rows) =
+        headmodel::scenario::history::read_csv(&vdir.path().join("energy.csv")).unwrap();
+    let col = |n: &str| head.iter().position(|h| h.contains(n)).unwrap();
+    let (cm, ce) = (col("added mass"), col("balance"));
+    assert!(
+        rows.windows(2).all(|w| w[1][cm] >= w[0][cm]),
+        "never lowered"
+    );
+    // The last row precedes the run's last re-scaling.
+    let last = rows.last().unwrap()[cm];
+    assert!(
+        last > rows[0][cm] && last <= v.added_mass_percent + 1e-9,
+        "{last}"
+    );
+    assert!(rows.iter().all(|r| r[ce].abs() < 1e-9), "energy balance");
+    let report = std::fs::read_to_string(vdir.path().join("report.txt")).unwrap();
+    assert!(report.contains("variable mass scaling"), "{report}");
+    // Fixed at set-up: the step falls.
+    c.mass_scaling_variable = false;
     let s = run(&c, &quiet(dir.path())).unwrap();
     println!(
         "dt {:e} -> {:e} s in {} changes, t = {:e} s, {} steps",

@@ -12,7 +12,7 @@ use headmodel::material::{MaterialLibrary, Solid, SolidMaterial};
 use headmodel::mesh::{build_mesh, MeshOptions};
 use headmodel::solver::{
     added_mass_per_structure, block, from_mesh, hex8, tet4, MassScaling, Mesh, Model, SolverConfig,
-    SolverError, SolverState, TetFormulation,
+    SolverError, SolverState, TetFormulation, VelocityConstraint,
 };
 use solver_common::*;
 
@@ -182,6 +182,7 @@ fn only_the_stiff_elements_get_mass_and_the_step_is_the_target() {
         mass_scaling: Some(MassScaling {
             target_dt: target,
             warn_above: 10.0,
+            variable: true,
         }),
         ..config(None)
     };
@@ -360,6 +361,7 @@ fn bad_parameters_are_named() {
         mass_scaling: Some(MassScaling {
             target_dt: 1e-6,
             warn_above: -0.1,
+            variable: true,
         }),
         ..config(None)
     };
@@ -464,4 +466,164 @@ fn added_mass_per_structure_and_material_key_through_from_mesh() {
     assert!(added_mass_per_structure(&m, &table, &plain)
         .unwrap()
         .is_empty());
+}
+
+/// Variable mass scaling: the hexahedral block is squeezed along x by its end faces
+/// (prescribed velocities ±0.2 m/s) by 8 %. With re-scaling the step stays at the
+/// target, the added mass grows (nodal sum = original + reported added mass), the
+/// momentum across the squeeze (y, z) is exact (each mass change keeps m v) and the
+/// energy balance closes with the removed kinetic energy; the fixed-scaling twin's step
+/// falls instead. A snapshot taken halfway and adopted by a freshly built model resumes
+/// bit for bit, and a model that has not adopted it refuses it.
+#[test]
+fn variable_scaling_keeps_the_step_and_the_momentum_as_the_mesh_deforms() {
+    let (mesh, mats) = mixed_mesh();
+    let s = SolverConfig::default().safety;
+    let mut sorted: Vec<f64> = natural_steps(&mesh, &mats)
+        .iter()
+        .map(|t| s * t.0)
+        .collect();
+    sorted.sort_by(f64::total_cmp);
+    let target = sorted[sorted.len() / 2];
+    // The end faces x = 0 and x = 0.02 m of the 5 × 4 × 4 hexahedral block move inwards.
+    let nh = [5, 4, 4];
+    let face = |i: usize| -> Vec<u32> {
+        let mut v = Vec::new();
+        for k in 0..=nh[2] {
+            for j in 0..=nh[1] {
+                v.push(block::node_index(nh, i, j, k));
+            }
+        }
+        v
+    };
+    let speed = 0.2;
+    let squeeze = |ms: MassScaling| SolverConfig {
+        mass_scaling: Some(ms),
+        constraints: vec![
+            VelocityConstraint {
+                nodes: face(0),
+                dofs: [true, false, false],
+                velocity: [speed, 0.0, 0.0],
+            },
+            VelocityConstraint {
+                nodes: face(nh[0]),
+                dofs: [true, false, false],
+                velocity: [-speed, 0.0, 0.0],
+            },
+        ],
+        ..config(None)
+    };
+    let variable = squeeze(MassScaling::to_target(target));
+    let fixed_cfg = squeeze(MassScaling {
+        variable: false,
+        ..MassScaling::to_target(target)
+    });
+    let mut model = Model::new(mesh.clone(), mats.clone(), variable.clone()).unwrap();
+    let mut fixed = Model::new(mesh.clone(), mats.clone(), fixed_cfg).unwrap();
+    let rep0 = model.mass_scaling().unwrap().clone();
+    let momentum = |m: &Model, st: &SolverState| -> [f64; 2] {
+        let mut p = [0.0; 2];
+        for (v, mi) in st.velocity.iter().zip(m.mass()) {
+            p[0] += mi * v[1];
+            p[1] += mi * v[2];
+        }
+        p
+    };
+    let dt = model.dt();
+    assert_eq!(dt, target);
+    let steps = (0.5 * 0.08 * 0.02 / speed / dt).ceil() as u64;
+    let chunk = 5;
+    let mut st = model.initial_state();
+    let mut sf = fixed.initial_state();
+    let (mut sc, mut scf) = (model.scratch(), fixed.scratch());
+    let mut half = None;
+    let mut pscale: f64 = 0.0;
+    while st.step < steps {
+        if half.is_none() && st.step >= steps / 2 {
+            half = Some(st.clone());
+        }
+        model.run(&mut st, &mut sc, chunk, |_, _| {}).unwrap();
+        fixed.run(&mut sf, &mut scf, chunk, |_, _| {}).unwrap();
+        let p = momentum(&model, &st);
+        pscale = pscale.max(
+            model
+                .mass()
+                .iter()
+                .zip(&st.velocity)
+                .map(|(m, v)| m * (v[1].abs() + v[2].abs()))
+                .sum(),
+        );
+        model.update_time_step(&mut st).unwrap();
+        fixed.update_time_step(&mut sf).unwrap();
+        let q = momentum(&model, &st);
+        for c in 0..2 {
+            assert!((p[c] - q[c]).abs() <= 1e-13 * pscale, "{p:?} → {q:?}");
+        }
+        assert_eq!(st.dt, target, "the step stays at the target");
+    }
+    let rep = model.mass_scaling().unwrap();
+    println!(
+        "squeeze over {} steps: variable Δt {:e} s, added mass {:e} → {:e} kg ({} → {} \
+         elements scaled, {} re-scaled, density ratio up to {:.3}), kinetic energy removed \
+         {:e} J; fixed Δt {:e} s",
+        st.step,
+        st.dt,
+        rep0.added_mass,
+        rep.added_mass,
+        rep0.scaled_hex + rep0.scaled_tet,
+        rep.scaled_hex + rep.scaled_tet,
+        st.rescaled.len(),
+        rep.max_density_ratio,
+        st.energies.mass_scaling,
+        sf.dt
+    );
+    assert!(st.step > 40, "{} steps", st.step);
+    assert!(
+        sf.dt < 0.98 * target,
+        "the fixed twin's step falls: {}",
+        sf.dt
+    );
+    assert!(rep.added_mass > rep0.added_mass && !st.rescaled.is_empty());
+    assert!(rep.scaled_hex > rep0.scaled_hex, "{rep:?}");
+    let total: f64 = model.mass().iter().sum();
+    assert!(rel(total, rep.original_mass + rep.added_mass) < 1e-12);
+    let e = st.energies;
+    assert!(e.mass_scaling != 0.0, "{e:?}");
+    assert!(e.balance_error_percent() < 1e-6, "{e:?}");
+    // Halfway snapshot: a fresh model refuses it until it adopts it, then repeats the run.
+    let mut mid = half.unwrap();
+    assert!(!mid.rescaled.is_empty(), "re-scaled before halfway");
+    let mut again = Model::new(mesh.clone(), mats.clone(), variable).unwrap();
+    let mut sa = again.scratch();
+    let err = again.step(&mut mid.clone(), &mut sa).unwrap_err();
+    assert!(err.to_string().contains("state.rescaled"), "{err}");
+    again.adopt_state(&mut mid).unwrap();
+    while mid.step < st.step {
+        again.run(&mut mid, &mut sa, chunk, |_, _| {}).unwrap();
+        again.update_time_step(&mut mid).unwrap();
+    }
+    assert_eq!(mid.rescaled, st.rescaled);
+    assert_eq!(again.mass(), model.mass());
+    let (ra, rm) = (again.mass_scaling().unwrap(), model.mass_scaling().unwrap());
+    assert!(
+        rel(ra.added_mass, rm.added_mass) < 1e-12,
+        "{ra:?} vs {rm:?}"
+    );
+    assert_eq!(
+        (ra.scaled_hex, ra.scaled_tet, ra.max_density_ratio),
+        (rm.scaled_hex, rm.scaled_tet, rm.max_density_ratio)
+    );
+    for (a, b) in mid.velocity.iter().zip(&st.velocity) {
+        assert_eq!(a.map(f64::to_bits), b.map(f64::to_bits));
+    }
+    assert_eq!(mid.energies, st.energies);
+    // Back to the start: the set-up masses again.
+    let mut fresh = again.initial_state();
+    again.adopt_state(&mut fresh).unwrap();
+    assert_eq!(again.mass_scaling(), Some(&rep0));
+    // A list that does not fit is named.
+    let mut bad = st.clone();
+    bad.rescaled.push((u32::MAX, 2.0));
+    let e = again.adopt_state(&mut bad).unwrap_err();
+    assert!(e.to_string().contains("state.rescaled"), "{e}");
 }

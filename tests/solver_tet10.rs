@@ -238,9 +238,13 @@ fn radius(p: [f64; 3]) -> f64 {
 /// mean and RMS deviation relative to the exact uniform value, and the RMS deviation of the
 /// block-cell averages (6 tetrahedra; NaN for hexahedra).
 fn lame_solve(mesh: Mesh, forces: Vec<f64>, f: Tet10Formulation) -> (f64, f64, f64, f64) {
+    lame_solve_with(mesh, forces, with(f))
+}
+
+fn lame_solve_with(mesh: Mesh, forces: Vec<f64>, config: SolverConfig) -> (f64, f64, f64, f64) {
     let nodes = mesh.nodes.clone();
     let nn = nodes.len();
-    let model = Model::new(mesh, vec![linear_kg(RATIO * G, G, 1000.0)], with(f)).unwrap();
+    let model = Model::new(mesh, vec![linear_kg(RATIO * G, G, 1000.0)], config).unwrap();
     let mut free = Vec::new();
     for (i, p) in nodes.iter().enumerate() {
         if p[0].abs() > 1e-12 {
@@ -388,6 +392,34 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
     );
     assert!((c_avg - 1.0).abs() < 0.05, "tet10 composite mean {c_avg}");
     assert!(c_crms < 0.05, "tet10 composite cell averages {c_crms}");
+    // The composite's volume stabilisation β (SolverConfig::tet10_blend) puts β K on each
+    // sub-tetrahedron's own volume: β K = 2.6 G costs little, β K = 26 G locks and
+    // scatters the element pressures (why the default is β = 0).
+    let mut blended = Vec::new();
+    for beta in [1e-4, 1e-3] {
+        let (b, b_avg, b_rms, _) = lame_solve_with(
+            solver_mesh(&coarse, 0),
+            tet_pressure(&coarse.nodes, &[], &coarse.tet10),
+            SolverConfig {
+                tet10_blend: beta,
+                ..with(Tet10Formulation::Composite)
+            },
+        );
+        println!(
+            "Lamé cylinder, tet10 composite β = {beta:e} (β K/G = {:.1}): {b:.6e} ({:+.2} %), \
+             element mean stress / exact: mean {b_avg:.3} RMS dev {:.1} %",
+            beta * RATIO,
+            100.0 * (b / ur - 1.0),
+            100.0 * b_rms
+        );
+        blended.push((b, b_rms));
+    }
+    assert!(
+        blended[0].0 < c && blended[1].0 < blended[0].0,
+        "{blended:?} vs {c}"
+    );
+    assert!((blended[0].0 / ur - 1.0).abs() < 0.04, "{blended:?}");
+    assert!(blended[1].1 > 3.0 * c_rms, "{blended:?} vs {c_rms}");
     let fine_nodes = annulus(8, 16);
     let tets = block::tetrahedra([8, 16, 1]);
     let f4 = tet_pressure(&fine_nodes, &tets, &[]);

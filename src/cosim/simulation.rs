@@ -24,9 +24,13 @@
 //! is exact after any number of steps, restores and deserialisations.
 //!
 //! **Stepping.** The solver has a step Δt (explicit central difference), constant within a
-//! DoStep; after each DoStep it is lowered when the stable step of the deformed mesh fell
-//! below it ([`crate::solver::Model::update_time_step`]; a new constant-Δt segment from
-//! t0 = the time reached; restored FMU states bring their own Δt). A DoStep
+//! DoStep; after each DoStep the deformed mesh is checked
+//! ([`crate::solver::Model::update_time_step`]): with mass scaling (a positive
+//! `solver.massScalingTarget`) the elements whose step fell below the target are re-scaled (variable mass scaling,
+//! momentum kept; output `solver.addedMass` rises) and Δt stays; without it Δt is lowered
+//! when the stable step fell below it (a new constant-Δt segment from t0 = the time
+//! reached). Restored FMU states bring their own Δt and masses
+//! ([`crate::solver::Model::adopt_state`]). A DoStep
 //! from t_c to t_c + h performs the solver steps n with t0 + n Δt < t0 + N Δt, where
 //! N = ⌊(t_c + h − t0)/Δt + ε⌋ and ε = [`COMM_TOLERANCE_STEPS`] = 10⁻³: the communication
 //! time is rounded *down* to whole solver steps, within ε Δt. No shorter last step is taken
@@ -599,9 +603,10 @@ impl HeadSimulation {
         self.ensure_built(&params)?;
         let b = self.built.as_mut().expect("built above");
         let mut state = b.initial.clone();
-        // A model reused after a reset may have lowered its step: back to the initial one.
+        // A model reused after a reset may have lowered its step or re-scaled masses: back
+        // to the initial ones.
         b.model
-            .set_time_step(state.dt, &mut state)
+            .adopt_state(&mut state)
             .map_err(|e| CosimError::Step(e.to_string()))?;
         state.t0 = self.snap.start_time;
         self.snap.injury = b.tracker.as_mut().map(|t| {
@@ -991,7 +996,11 @@ impl HeadSimulation {
             max_brain_pressure: pmax,
             min_brain_pressure: pmin,
             time_step: b.model.dt(),
-            added_mass_percent: b.added_mass_percent,
+            // The current added mass (variable mass scaling raises it as the mesh deforms).
+            added_mass_percent: b
+                .model
+                .mass_scaling()
+                .map_or(b.added_mass_percent, |r| 100.0 * r.added_fraction),
             energy_error_percent: s.energies.balance_error_percent(),
             steps: s.step,
             solver_time: s.time(),
@@ -1429,9 +1438,10 @@ impl HeadSimulation {
                     m.tet.len()
                 )));
             }
-            // The model takes the snapshot's step (lowered as its mesh deformed, or not yet).
+            // The model takes the snapshot's step (lowered as its mesh deformed, or not yet)
+            // and the masses of its run-time mass scaling.
             b.model
-                .set_time_step(st.dt, &mut st.clone())
+                .adopt_state(&mut st.clone())
                 .map_err(|e| CosimError::Snapshot(e.to_string()))?;
             // Fresh buffers: the failure records of a failed run must not survive.
             b.scratch = b.model.scratch();

@@ -474,7 +474,7 @@ pub const VARIABLES: &[Variable] = &[
     param_real!("blast.reflection", vr::BLAST_REFLECTION, 1.0, "1", Some(0.0), Some(10.0),
         "Reflection factor R on the facing exterior facets"),
     param_real!("solver.massScalingTarget", vr::MASS_SCALING_TARGET, 1e-6, "s", Some(0.0), Some(1e-3),
-        "Target time step of selective mass scaling; 0 = no mass scaling (0.9 x stable step)"),
+        "Target time step of selective mass scaling, variable: elements whose step falls below it as the mesh deforms get mass after each DoStep; 0 = no mass scaling (0.9 x stable step)"),
     param_int!("solver.threads", vr::THREADS, 0, 0.0, 1024.0,
         "Threads of this instance's own pool; 0 = available parallelism (results identical for any count)"),
     Variable {

@@ -86,6 +86,10 @@ pub struct CommonArgs {
     /// Default for `nahum` and `blast`: 0.55 µs × h / 6 mm.
     #[arg(long)]
     pub mass_scaling_dt: Option<String>,
+    /// Scale masses once at set-up only (the step then falls as the mesh deforms) instead
+    /// of re-scaling the elements whose step falls below the target during the run.
+    #[arg(long)]
+    pub mass_scaling_fixed: bool,
     /// Worker threads (0: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -231,6 +235,9 @@ pub fn config_from_args(case: &CaseArg) -> Result<(ScenarioConfig, CommonArgs), 
         } else {
             Some(parse_time(t, "--mass-scaling-dt")?)
         };
+    }
+    if common.mass_scaling_fixed {
+        cfg.mass_scaling_variable = false;
     }
     if let Some(n) = common.threads {
         cfg.threads = n;

@@ -182,6 +182,12 @@ pub struct ScenarioConfig {
     /// Selective mass scaling target step, s; `None`: none.
     #[serde(default)]
     pub mass_scaling_dt: Option<f64>,
+    /// Re-scale during the run (variable mass scaling, default true): elements whose step
+    /// falls below the target as the mesh deforms get mass so that the step stays at the
+    /// target ([`crate::solver::MassScaling::variable`]); false: scaled once at set-up,
+    /// and the step falls instead.
+    #[serde(default = "yes")]
+    pub mass_scaling_variable: bool,
     /// Sensors; `None`: the four default sites (frontal, parietal, occipital, posterior
     /// fossa).
     #[serde(default)]
@@ -257,6 +263,7 @@ impl ScenarioConfig {
             }],
             end_time: 20e-3,
             mass_scaling_dt: Some(default_mass_scaling_dt(h)),
+            mass_scaling_variable: true,
             sensors: None,
             brain: None,
             thresholds: ThresholdSpec::default(),

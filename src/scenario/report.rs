@@ -272,6 +272,22 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
         s.mass,
         s.added_mass_percent
     );
+    if s.added_mass_percent > s.added_mass_percent_setup {
+        let _ = writeln!(
+            r,
+            "  variable mass scaling: the added mass rose from {:.4} % at set-up to {:.4} % \
+             (elements whose step fell below the target as the mesh deformed were re-scaled; \
+             kinetic energy removed {:.4e} J)",
+            s.added_mass_percent_setup, s.added_mass_percent, case.state.energies.mass_scaling
+        );
+    }
+    if let Some(ms) = case.model.mass_scaling() {
+        for w in &ms.warnings {
+            if !case.mesh_report.iter().any(|l| l.contains(w.as_str())) {
+                let _ = writeln!(r, "  mass scaling warning: {w}");
+            }
+        }
+    }
     let _ = writeln!(
         r,
         "wall time: {:.1} s stepping ({:.2} M element-cycles/s on {} threads; injury sampling and output {:.1} % of it), {:.1} s in all",

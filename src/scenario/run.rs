@@ -216,7 +216,10 @@ impl Case {
         );
         let material_keys = input.material_keys.clone();
         let mut solver = SolverConfig {
-            mass_scaling: config.mass_scaling_dt.map(MassScaling::to_target),
+            mass_scaling: config.mass_scaling_dt.map(|dt| MassScaling {
+                variable: config.mass_scaling_variable,
+                ..MassScaling::to_target(dt)
+            }),
             ..SolverConfig::default()
         };
         // The nodal masses (for the mass centre that locates the impact sites).
@@ -505,8 +508,11 @@ pub struct RunSummary {
     pub stopped: Option<String>,
     /// Head (model) mass, kg, and mass added by mass scaling, %.
     pub mass: f64,
-    /// Added mass, % of the model mass.
+    /// Added mass at the end, % of the model mass (variable mass scaling raises it during
+    /// the run as the mesh deforms).
     pub added_mass_percent: f64,
+    /// Added mass at set-up, % of the model mass.
+    pub added_mass_percent_setup: f64,
     /// Wall time of the stepping loop, s, and of the whole run (meshing included), s.
     pub wall_time_loop: f64,
     /// Whole run, s.
@@ -833,7 +839,9 @@ fn run_in_pool(
                 e.pad_work,
                 err,
                 case.state.dt,
-                added_mass_percent,
+                case.model
+                    .mass_scaling()
+                    .map_or(0.0, |r| 100.0 * r.added_fraction),
             ],
         )?;
         Ok(err)
@@ -1032,7 +1040,11 @@ fn run_in_pool(
         end_time: config.end_time,
         stopped,
         mass: case.mass,
-        added_mass_percent,
+        added_mass_percent: case
+            .model
+            .mass_scaling()
+            .map_or(0.0, |r| 100.0 * r.added_fraction),
+        added_mass_percent_setup: added_mass_percent,
         wall_time_loop: wall_loop,
         wall_time_total: start.elapsed().as_secs_f64(),
         tracking_share_percent: 100.0 * t_track / wall_loop.max(1e-12),

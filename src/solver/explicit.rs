@@ -57,10 +57,14 @@
 //! the extra mass (ρ'_e − ρ_e) V0_e is lumped to the element's nodes by the same rule
 //! (1/n_e each). Every element then meets the target, so the time step is **exactly Δt***
 //! (unless [`SolverConfig::dt`] is given, which must then not exceed the scaled stable
-//! step). The scaling is fixed at set-up (reference geometry); [`Model::stable_time_step`]
-//! uses the scaled densities. Stresses do not depend on the density, so only the lumped
-//! masses change; momentum and kinetic energy use the scaled masses. The added mass is
-//! reported in a [`MassScalingReport`] ([`Model::mass_scaling`]).
+//! step). The scaling is computed at set-up on the reference geometry and, with
+//! [`MassScaling::variable`] (the default), renewed by [`Model::update_time_step`] for
+//! the elements whose step has fallen below the target as the mesh deforms
+//! ([`rescale`]: momentum kept, the removed kinetic energy in [`Energies::mass_scaling`],
+//! the re-scaled elements and masses in the state); [`Model::stable_time_step`] uses the
+//! scaled densities. Stresses do not depend on the density, so only the lumped masses
+//! change; momentum and kinetic energy use the scaled masses. The added mass is reported
+//! in a [`MassScalingReport`] ([`Model::mass_scaling`]), kept current during the run.
 //!
 //! **Central difference (leapfrog).** With v^{n−1/2} stored:
 //! a^n = (f^ext,n − f^int,n)/m, v^{n+1/2} = v^{n−1/2} + Δt a^n (Δt/2 on the first step, from
@@ -162,6 +166,8 @@ use super::{hex8, tet10, tet10_composite, tet4};
 use crate::material::tensor::{from_sym6, Sym6};
 use crate::material::{PointState, Solid, SolidMaterial, StepFactors};
 use crate::mesh::MidsideTie;
+
+pub mod rescale;
 
 /// Hexahedra per side-by-side material call (see [`crate::material::ogden_batch`]).
 const HEX_LANES: usize = 2;
@@ -343,6 +349,11 @@ pub struct SolverConfig {
     pub tet: TetFormulation,
     /// Quadratic tetrahedron formulation (default: composite, P1-iso-P2 / P1).
     pub tet10: Tet10Formulation,
+    /// Volume stabilisation β ∈ [0, 1] of the composite quadratic tetrahedron: each
+    /// sub-tetrahedron takes J̄_k = (1 − β) Σ_i L_ki J_s(i) + β J_k
+    /// ([`super::tet10_composite`] module doc, "Volume stabilisation"); default
+    /// [`tet10_composite::DEFAULT_BLEND`].
+    pub tet10_blend: f64,
     /// Steps between health checks, ≥ 1 (default 100).
     pub check_interval: u64,
     /// Start time t0 (s).
@@ -391,16 +402,23 @@ pub struct MassScaling {
     /// Warn when the added mass exceeds this fraction of the unscaled total mass (≥ 0;
     /// default [`MassScaling::DEFAULT_WARN_ABOVE`] = 0.01, i.e. 1 %).
     pub warn_above: f64,
+    /// Re-scale during the run (default true): [`Model::update_time_step`] brings every
+    /// element whose step has fallen below the target (the mesh deforms) back to it
+    /// ([`rescale`] module doc), as Abaqus/Explicit variable mass scaling and LS-DYNA's
+    /// DT2MS < 0 do. `false`: scaled once at set-up, and the step falls as the mesh
+    /// deforms.
+    pub variable: bool,
 }
 
 impl MassScaling {
     /// Default warning threshold: added mass above 1 % of the total.
     pub const DEFAULT_WARN_ABOVE: f64 = 0.01;
-    /// Scaling to `target_dt` (s) with the default warning threshold.
+    /// Scaling to `target_dt` (s) with the default warning threshold, variable.
     pub fn to_target(target_dt: f64) -> Self {
         Self {
             target_dt,
             warn_above: Self::DEFAULT_WARN_ABOVE,
+            variable: true,
         }
     }
 }
@@ -472,6 +490,7 @@ impl Default for SolverConfig {
             hourglass: hex8::DEFAULT_HOURGLASS,
             tet: TetFormulation::AverageNodalPressure { alpha: 0.0 },
             tet10: Tet10Formulation::default(),
+            tet10_blend: tet10_composite::DEFAULT_BLEND,
             check_interval: 100,
             t0: 0.0,
             constraints: Vec::new(),
@@ -513,14 +532,23 @@ pub struct Energies {
     /// from the element rates Δt q (−V̇) at the last half-step velocities.
     #[serde(default)]
     pub bulk_viscous: f64,
+    /// Kinetic energy removed by re-scaling masses during the run, W_ms = Σ (K − K′) over
+    /// the mass changes (J): the velocities keep the momentum, m v = m′ v′
+    /// ([`rescale`] module doc).
+    #[serde(default)]
+    pub mass_scaling: f64,
 }
 
 impl Energies {
     /// Energy balance error 100 |E| / max(K, |W_int|, |W_ext|, K0, K_imp, K0_imp,
-    /// |W_pad|) (%) with E = K + K_imp + W_int + W_pad − W_ext − K0 − K0_imp (impactor
-    /// terms zero without one); 0 when nothing moved.
+    /// |W_pad|, |W_ms|) (%) with E = K + K_imp + W_int + W_pad + W_ms − W_ext − K0 −
+    /// K0_imp (impactor terms zero without one); 0 when nothing moved.
     pub fn balance_error_percent(&self) -> f64 {
-        let e = self.kinetic + self.impactor_kinetic + self.internal + self.pad_work
+        let e = self.kinetic
+            + self.impactor_kinetic
+            + self.internal
+            + self.pad_work
+            + self.mass_scaling
             - self.external
             - self.initial_kinetic
             - self.initial_impactor_kinetic;
@@ -531,7 +559,8 @@ impl Energies {
             .max(self.initial_kinetic)
             .max(self.impactor_kinetic)
             .max(self.initial_impactor_kinetic)
-            .max(self.pad_work.abs());
+            .max(self.pad_work.abs())
+            .max(self.mass_scaling.abs());
         if s > 0.0 {
             100.0 * e.abs() / s
         } else {
@@ -589,6 +618,16 @@ pub struct SolverState {
     /// force; `None` without one.
     #[serde(default)]
     pub impactor: Option<ImpactorState>,
+    /// Elements re-scaled during the run with their time scales q = sqrt(ρ′/ρ), sorted by
+    /// element in the scaling order (hexahedra, tetrahedra, shells, quadratic tetrahedra;
+    /// [`rescale`] module doc); empty when nothing was re-scaled. A restored state brings
+    /// its masses to the model with [`Model::adopt_state`].
+    #[serde(default)]
+    pub rescaled: Vec<(u32, f64)>,
+    /// Nodes whose lumped mass changed during the run, with that mass (kg), sorted by node
+    /// ([`rescale`] module doc).
+    #[serde(default)]
+    pub rescaled_nodes: Vec<(u32, f64)>,
 }
 
 impl SolverState {
@@ -734,6 +773,13 @@ pub struct Model {
     /// Per element added mass (kg), hexahedra, tetrahedra, then shells; empty: no scaling.
     added_mass: Vec<f64>,
     scaling_report: Option<MassScalingReport>,
+    /// The scaling at set-up (time scales, added masses, nodal masses, report), kept for
+    /// [`Model::adopt_state`] with variable mass scaling; `None` otherwise.
+    scaling_setup: Option<Box<rescale::Setup>>,
+    /// The run-time re-scaling these masses carry (as [`SolverState::rescaled`] and
+    /// [`SolverState::rescaled_nodes`]).
+    rescaled: Vec<(u32, f64)>,
+    rescaled_nodes: Vec<(u32, f64)>,
     /// Membrane shells ([`super::membrane`]).
     shells: ShellModel,
     /// Quadratic tetrahedra: reference Gauss data, V0, element lumped masses (kg, unscaled)
@@ -931,6 +977,12 @@ impl Model {
                     format!("{alpha} is not in [0, 1]"),
                 ));
             }
+        }
+        if !(0.0..=1.0).contains(&config.tet10_blend) {
+            return Err(invalid(
+                "config.tet10_blend",
+                format!("{} is not in [0, 1]", config.tet10_blend),
+            ));
         }
         if config.check_interval == 0 {
             return Err(invalid("config.check_interval", "must be ≥ 1"));
@@ -1294,6 +1346,9 @@ impl Model {
             time_scale: Vec::new(),
             added_mass: Vec::new(),
             scaling_report: None,
+            scaling_setup: None,
+            rescaled: Vec::new(),
+            rescaled_nodes: Vec::new(),
             shells,
             tet10_ref,
             tet10_v0,
@@ -1318,6 +1373,14 @@ impl Model {
             let m = std::mem::replace(&mut model.mass[tie.node as usize], 0.0);
             model.mass[tie.ends[0] as usize] += 0.5 * m;
             model.mass[tie.ends[1] as usize] += 0.5 * m;
+        }
+        if model.config.mass_scaling.is_some_and(|ms| ms.variable) {
+            model.scaling_setup = Some(Box::new(rescale::Setup {
+                time_scale: model.time_scale.clone(),
+                added_mass: model.added_mass.clone(),
+                mass: model.mass.clone(),
+                report: model.scaling_report.clone(),
+            }));
         }
         let (stable, kind, element) = model.stable_time_step(&zero);
         let dt = match model.config.dt {
@@ -1401,11 +1464,15 @@ impl Model {
     /// than Δt by more than 1 % (the safety factor covers the rest, and the tiny drifts of
     /// the mass-scaled elements, which sit at the target step, start no new segments);
     /// returns the step in use. An inverted element (no positive stable step) leaves Δt
-    /// as it is: the next [`Self::check`] reports it.
+    /// as it is: the next [`Self::check`] reports it. With variable mass scaling
+    /// ([`MassScaling::variable`]) the elements whose step fell below the target are
+    /// re-scaled first ([`rescale`] module doc), so Δt stays at the target.
     pub fn update_time_step(&mut self, state: &mut SolverState) -> Result<f64, SolverError> {
         if state.displacement.len() != self.mesh.nodes.len() {
             return Err(invalid("state", "sizes do not match this model"));
         }
+        self.check_rescaled(state)?;
+        self.rescale_masses(state);
         let (stable, _, _) = self.stable_time_step(&state.displacement);
         if !(stable > 0.0 && stable.is_finite()) {
             // An inverted element (no stable step): the next check names it.
@@ -1778,6 +1845,8 @@ impl Model {
             shell_thickness_stretch: vec![[1.0; 4]; self.shells.len()],
             energies: Energies::default(),
             impactor: self.config.impactor.as_ref().map(|i| i.initial_state()),
+            rescaled: Vec::new(),
+            rescaled_nodes: Vec::new(),
         }
     }
 
@@ -2184,7 +2253,7 @@ impl Model {
             &self.step_factors[m],
             corner,
             inner,
-            corner_j,
+            corner_j.map(|c| (c, self.config.tet10_blend)),
             |rate, vol| self.bulk_pressure_rate(rate, m, len, vol),
             out,
         )
@@ -2491,6 +2560,7 @@ impl Model {
     /// the new step count is a multiple of `check_interval`.
     pub fn step(&self, state: &mut SolverState, scratch: &mut Scratch) -> Result<(), SolverError> {
         self.check_sizes(state, scratch)?;
+        self.check_rescaled(state)?;
         if state.step == 0 {
             state.energies.initial_kinetic = state
                 .velocity

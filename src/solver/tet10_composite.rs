@@ -35,6 +35,25 @@
 //! P1-iso-P2 / P1 pair is the inf–sup stable Bercovier–Pironneau element: no locking, no
 //! spurious pressure modes.
 //!
+//! **Volume stabilisation** ([`crate::solver::SolverConfig::tet10_blend`], β ∈ [0, 1]).
+//! The P1 pressure constrains only the slot sums Σ v_i of each (corner node, material),
+//! so the sub-tetrahedra's own volumes may scatter about them at no volumetric cost,
+//! resisted by the shear stiffness alone (the weak discrete incompressibility of the mixed
+//! method). With β > 0 each sub-tetrahedron takes J̄_k = (1 − β) Σ_i L_ki J_s(i) + β J_k;
+//! at small strain its force is V0_k K [(1 − β)(J̄^P1_k − 1) + β (J_k − 1)] ∂J_k/∂x, the
+//! variation of (1 − β) Σ_s W_s U(J_s) + β Σ_k V0_k U(J_k): a fraction β of the bulk
+//! modulus acts on every sub-tetrahedron's own volume (symmetric, conservative; β = 1 is
+//! the plain, locking sub-tetrahedra). It is a trade-off, so the default is β = 0, the
+//! pure mixed method. Measured (tests/solver_tet10.rs, Lamé cylinder at K/G = 26 000,
+//! 4 × 8 cells): inner-wall displacement −2.61 % (β = 0), −2.95 % (β = 1e−4, β K = 2.6 G),
+//! −5.96 % (β = 1e−3, 26 G), with the element-pressure scatter 14 %, 25 %, 109 % of the
+//! exact value. On the paper's 6 mm mixed Nahum mesh a frontal grey-matter element whose
+//! corner is shared with the skull (no CSF between them at that node) loses volume as the
+//! brain moves against the skull, and its step falls; β = 1e−3 halves that fall (stable
+//! step 0.50 µs instead of 0.38 µs at 1.9 ms) but does not stop it, because the distortion
+//! is driven by the relative motion, so variable mass scaling
+//! ([`crate::solver::MassScaling::variable`]) is what keeps that run's step.
+//!
 //! **Mass and step.** Row-sum lumping over the sub-tetrahedra, ρ V0_k / 4 to each of
 //! their nodes (corners get m/32; mid-edge nodes m/16 from the corner sub-tetrahedra plus
 //! their share of the inner ones). The element's stable step is the smallest of its
@@ -43,6 +62,9 @@
 //! P2/P1), so the sub-tetrahedra's tet4 bound holds.
 
 use nalgebra::Matrix3;
+
+/// Default volume stabilisation β of [`crate::solver::SolverConfig::tet10_blend`].
+pub const DEFAULT_BLEND: f64 = 0.0;
 
 use super::tet4;
 use crate::material::tensor::{from_sym6, to_sym6};
@@ -216,8 +238,9 @@ pub fn corner_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -
 /// reference data `r`, reference nodes `x0` (m), nodal displacements `ue` (m) and
 /// velocities `ve` (m/s), the material `mat` with its step factors, the 8 point states
 /// (`corner` for sub-tetrahedra 0–3, `inner` for 4–7) and the corner volume ratios
-/// `corner_j` of its slots (`None`: each sub-tetrahedron at its own J, plain kinematics for
-/// a material that does not admit F-bar, [`Solid::admits_f_bar`]); `bulk(ε̇_v, V)` gives
+/// of its slots with the volume stabilisation β, `corner_j = Some((J_s, β))` (`None`:
+/// each sub-tetrahedron at its own J, plain kinematics for a material that does not admit
+/// F-bar, [`Solid::admits_f_bar`]); `bulk(ε̇_v, V)` gives
 /// the bulk-viscous pressure q (Pa) and dissipation (J) of a sub-tetrahedron with volume rate ε̇_v (1/s) and volume V (m³). An
 /// inverted element (some J_k or J̄_k ≤ 0) gets zero forces and leaves its states
 /// untouched.
@@ -231,7 +254,7 @@ pub fn element_forces<B>(
     step: &StepFactors,
     corner: &mut [PointState; 4],
     inner: &mut [PointState; 4],
-    corner_j: Option<&[f64; 4]>,
+    corner_j: Option<(&[f64; 4], f64)>,
     bulk: B,
     out: &mut [[f64; 3]],
 ) -> super::tet10::ElementEval
@@ -252,9 +275,10 @@ where
         vol[k] = v;
         jk[k] = v / r.v0[k];
         jb[k] = match corner_j {
-            Some(c) => {
+            Some((c, beta)) => {
                 let l = &r.lc[k];
-                l[0] * c[0] + l[1] * c[1] + l[2] * c[2] + l[3] * c[3]
+                let nodal = l[0] * c[0] + l[1] * c[1] + l[2] * c[2] + l[3] * c[3];
+                nodal + beta * (jk[k] - nodal)
             }
             None => jk[k],
         };
@@ -395,6 +419,60 @@ mod tests {
                 assert!((g - ar[c]).abs() < 1e-12, "row {rr}: {g} vs {}", ar[c]);
             }
         }
+    }
+
+    /// β = 1 is plain kinematics (bit for bit); β = 0 gives every sub-tetrahedron its P1
+    /// corner value, and a β in between its own J in that proportion (the stress of a
+    /// sub-tetrahedron whose J differs from the P1 value moves by β K (J_k − J̄^P1_k)).
+    #[test]
+    fn the_blend_moves_the_volume_ratio_from_the_corners_to_the_sub_tetrahedra() {
+        use crate::material::{Material, MaterialLibrary, SolidMaterial};
+        let mat = match MaterialLibrary::default().get("brain_grey").unwrap() {
+            Material::Solid(s) => s.clone(),
+            Material::Membrane(_) => unreachable!("brain_grey is a solid"),
+        };
+        let x = shape();
+        let r = Reference::new(&x).unwrap();
+        // A non-uniform displacement: a mid-edge node pushed in.
+        let mut ue = [[0.0; 3]; 10];
+        ue[5] = [-2e-3, 1e-3, 3e-3];
+        let ve = [[0.0; 3]; 10];
+        let step = mat.step_factors(1e-7);
+        let run = |cj: Option<(&[f64; 4], f64)>| {
+            let mut corner: [PointState; 4] = Default::default();
+            let mut inner: [PointState; 4] = Default::default();
+            let mut out = [[0.0; 3]; 10];
+            element_forces(
+                &r,
+                &x,
+                &ue,
+                &ve,
+                &mat,
+                &step,
+                &mut corner,
+                &mut inner,
+                cj,
+                |_, _| (0.0, 0.0),
+                &mut out,
+            );
+            out
+        };
+        let c = [1.0; 4];
+        let plain = run(None);
+        assert_eq!(run(Some((&c, 1.0))), plain);
+        let pure = run(Some((&c, 0.0)));
+        let half = run(Some((&c, 0.5)));
+        let mut diff: f64 = 0.0;
+        for i in 0..10 {
+            for d in 0..3 {
+                // The pressure is linear in J̄ at this strain, so β = ½ is the mean.
+                let mid = 0.5 * (pure[i][d] + plain[i][d]);
+                let scale = plain[i][d].abs().max(pure[i][d].abs());
+                assert!((half[i][d] - mid).abs() <= 1e-3 * scale + 1e-9, "{i} {d}");
+                diff = diff.max((plain[i][d] - pure[i][d]).abs());
+            }
+        }
+        assert!(diff > 1.0, "the blend must change something: {diff}");
     }
 
     /// Under a uniform dilatation the corner volumes are J W_i.
