@@ -1,5 +1,5 @@
 <?xml version="1.0" encoding="UTF-8"?>
-<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{a63b8a3e-ceab-3391-7b69-c2520dee55a4}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
+<fmiModelDescription fmiVersion="2.0" modelName="HeadModel" guid="{abc21b2a-48d9-cd08-cd94-69a572195b93}" description="Image-based finite-element human head model with its explicit solver (impact force and blast overpressure in; head kinematics, brain pressures and solver health out)" author="HeadModel contributors" version="0.1.0" license="MIT" generationTool="headmodel-modeldescription 0.1.0" variableNamingConvention="structured" numberOfEventIndicators="0">
   <CoSimulation modelIdentifier="HeadModel" needsExecutionTool="false" canHandleVariableCommunicationStepSize="true" canInterpolateInputs="false" maxOutputDerivativeOrder="0" canRunAsynchronuously="false" canBeInstantiatedOnlyOncePerProcess="false" canNotUseMemoryManagementFunctions="true" canGetAndSetFMUstate="true" canSerializeFMUstate="true" providesDirectionalDerivative="false"/>
   <UnitDefinitions>
     <Unit name="m">
@@ -90,7 +90,7 @@
       <Real unit="1" min="0.0" max="10.0" start="1.0"/>
     </ScalarVariable>
     <!-- index 14 -->
-    <ScalarVariable name="solver.massScalingTarget" valueReference="13" description="Target time step of selective mass scaling; 0 = no mass scaling (0.9 x stable step)" causality="parameter" variability="fixed" initial="exact">
+    <ScalarVariable name="solver.massScalingTarget" valueReference="13" description="Target time step of selective mass scaling, variable: elements whose step falls below it as the mesh deforms get mass after each DoStep; 0 = no mass scaling (0.9 x stable step)" causality="parameter" variability="fixed" initial="exact">
       <Real unit="s" min="0.0" max="0.001" start="1e-6"/>
     </ScalarVariable>
     <!-- index 15 -->
