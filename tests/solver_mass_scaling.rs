@@ -560,6 +560,9 @@ fn variable_scaling_keeps_the_step_and_the_momentum_as_the_mesh_deforms() {
             assert!((p[c] - q[c]).abs() <= 1e-13 * pscale, "{p:?} → {q:?}");
         }
         assert_eq!(st.dt, target, "the step stays at the target");
+        // Every element is back at (or above) the target, to the re-scaling tolerance.
+        let stable = model.stable_time_step(&st.displacement).0;
+        assert!(s * stable >= target * (1.0 - 1e-3), "{stable} vs {target}");
     }
     let rep = model.mass_scaling().unwrap();
     println!(

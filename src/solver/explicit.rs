@@ -1472,8 +1472,10 @@ impl Model {
             return Err(invalid("state", "sizes do not match this model"));
         }
         self.check_rescaled(state)?;
-        self.rescale_masses(state);
-        let (stable, _, _) = self.stable_time_step(&state.displacement);
+        let stable = match self.rescale_masses(state) {
+            Some(stable) => stable,
+            None => self.stable_time_step(&state.displacement).0,
+        };
         if !(stable > 0.0 && stable.is_finite()) {
             // An inverted element (no stable step): the next check names it.
             return Ok(state.dt);

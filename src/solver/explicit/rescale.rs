@@ -205,24 +205,46 @@ impl Model {
     }
 
     /// Variable mass scaling at the state's displacement (module doc); nothing without it.
-    pub(super) fn rescale_masses(&mut self, state: &mut SolverState) {
-        let Some(ms) = self.config.mass_scaling.filter(|ms| ms.variable) else {
-            return;
-        };
+    /// Returns the stable step min_e Δt_e q_e (s) after the re-scaling (as
+    /// [`Model::stable_time_step`], from the same scan; 0 with an inverted element), or
+    /// `None` without variable mass scaling.
+    pub(super) fn rescale_masses(&mut self, state: &mut SolverState) -> Option<f64> {
+        let ms = self.config.mass_scaling.filter(|ms| ms.variable)?;
         let s = self.config.safety;
         let limit = ms.target_dt * (1.0 - TOLERANCE);
         let u = &state.displacement;
-        let low: Vec<(usize, f64)> = (0..self.scaling_len())
+        // One scan: the elements to re-scale (in element order) and the smallest scaled
+        // step after re-scaling.
+        type Acc = (f64, Vec<(usize, f64)>);
+        let (stable, mut low): Acc = (0..self.scaling_len())
             .into_par_iter()
-            .filter_map(|g| {
-                let nat = self.natural_step_of(g, u);
-                let q = self.time_scale[g];
-                (nat > 0.0 && nat.is_finite() && s * nat * q < limit)
-                    .then(|| (g, ms.target_dt / (s * nat)))
-            })
-            .collect();
+            .fold(
+                || (f64::INFINITY, Vec::new()),
+                |(m, mut v): Acc, g| {
+                    let nat = self.natural_step_of(g, u);
+                    let q = self.time_scale[g];
+                    if !(nat > 0.0 && nat.is_finite()) {
+                        return (0.0, v);
+                    }
+                    if s * nat * q < limit {
+                        let q1 = ms.target_dt / (s * nat);
+                        v.push((g, q1));
+                        (m.min(nat * q1), v)
+                    } else {
+                        (m.min(nat * q), v)
+                    }
+                },
+            )
+            .reduce(
+                || (f64::INFINITY, Vec::new()),
+                |(m1, mut v1): Acc, (m2, v2): Acc| {
+                    v1.extend(v2);
+                    (m1.min(m2), v1)
+                },
+            );
+        low.sort_unstable_by_key(|&(g, _)| g);
         if low.is_empty() {
-            return;
+            return Some(stable);
         }
         let mut delta = vec![0.0; self.mass.len()];
         let before = self
@@ -260,6 +282,7 @@ impl Model {
         state.rescaled.clone_from(&self.rescaled);
         state.rescaled_nodes.clone_from(&self.rescaled_nodes);
         self.warn_if_crossed(before, state.time());
+        Some(stable)
     }
 
     /// One report warning when the added fraction has just crossed the limit (from
