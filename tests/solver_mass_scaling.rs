@@ -83,6 +83,14 @@ fn natural_steps(mesh: &Mesh, mats: &[Solid]) -> Vec<(f64, usize, f64, f64)> {
     out
 }
 
+/// The median of safety × the unscaled element steps (s).
+fn median_step(mesh: &Mesh, mats: &[Solid]) -> f64 {
+    let s = SolverConfig::default().safety;
+    let mut sorted: Vec<f64> = natural_steps(mesh, mats).iter().map(|t| s * t.0).collect();
+    sorted.sort_by(f64::total_cmp);
+    sorted[sorted.len() / 2]
+}
+
 fn config(target: Option<f64>) -> SolverConfig {
     SolverConfig {
         tet: TetFormulation::AverageNodalPressure { alpha: 0.0 },
@@ -244,13 +252,7 @@ fn impulse_equals_momentum_with_the_scaled_mass() {
     let (mesh, mats) = mixed_mesh();
     let plain = Model::new(mesh.clone(), mats.clone(), config(None)).unwrap();
     // The target at the median step: the stiff and about half the soft elements get mass.
-    let s = SolverConfig::default().safety;
-    let mut sorted: Vec<f64> = natural_steps(&mesh, &mats)
-        .iter()
-        .map(|t| s * t.0)
-        .collect();
-    sorted.sort_by(f64::total_cmp);
-    let target = sorted[sorted.len() / 2];
+    let target = median_step(&mesh, &mats);
     let model = Model::new(mesh.clone(), mats, config(Some(target))).unwrap();
     let r = model.mass_scaling().unwrap();
     assert!(r.scaled_hex > 3 && r.scaled_tet > 0, "{r:?}");
@@ -479,12 +481,7 @@ fn added_mass_per_structure_and_material_key_through_from_mesh() {
 fn variable_scaling_keeps_the_step_and_the_momentum_as_the_mesh_deforms() {
     let (mesh, mats) = mixed_mesh();
     let s = SolverConfig::default().safety;
-    let mut sorted: Vec<f64> = natural_steps(&mesh, &mats)
-        .iter()
-        .map(|t| s * t.0)
-        .collect();
-    sorted.sort_by(f64::total_cmp);
-    let target = sorted[sorted.len() / 2];
+    let target = median_step(&mesh, &mats);
     // The end faces x = 0 and x = 0.02 m of the 5 × 4 × 4 hexahedral block move inwards.
     let nh = [5, 4, 4];
     let face = |i: usize| -> Vec<u32> {
