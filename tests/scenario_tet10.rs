@@ -553,6 +553,7 @@ fn the_step_falls_with_the_deformed_mesh() {
     assert!(rows.iter().all(|r| r[ce].abs() < 1e-9), "energy balance");
     let report = std::fs::read_to_string(vdir.path().join("report.txt")).unwrap();
     assert!(report.contains("variable mass scaling"), "{report}");
+    assert!(report.contains("added mass by structure"), "{report}");
     // Fixed at set-up: the step falls.
     c.mass_scaling_variable = false;
     let s = run(&c, &quiet(dir.path())).unwrap();

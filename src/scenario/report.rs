@@ -281,6 +281,24 @@ pub fn text_report(case: &Case, s: &RunSummary) -> String {
             s.added_mass_percent_setup, s.added_mass_percent, case.state.energies.mass_scaling
         );
     }
+    if let Ok(per) = crate::solver::added_mass_per_structure(&case.mesh, &case.table, &case.model) {
+        let mut per: Vec<_> = per.into_iter().filter(|(_, m)| *m > 0.0).collect();
+        per.sort_by(|a, b| b.1.total_cmp(&a.1).then_with(|| a.0.cmp(&b.0)));
+        if !per.is_empty() {
+            let list: Vec<String> = per
+                .iter()
+                .take(5)
+                .map(|(k, m)| format!("{k} {:.3} g", m * 1e3))
+                .collect();
+            let _ = writeln!(
+                r,
+                "  added mass by structure (largest {} of {}): {}",
+                list.len(),
+                per.len(),
+                list.join(", ")
+            );
+        }
+    }
     if let Some(ms) = case.model.mass_scaling() {
         for w in &ms.warnings {
             if !case.mesh_report.iter().any(|l| l.contains(w.as_str())) {
