@@ -51,8 +51,10 @@
 //! corner is shared with the skull (no CSF between them at that node) loses volume as the
 //! brain moves against the skull, and its step falls; β = 1e−3 halves that fall (stable
 //! step 0.50 µs instead of 0.38 µs at 1.9 ms) but does not stop it, because the distortion
-//! is driven by the relative motion, so variable mass scaling
-//! ([`crate::solver::MassScaling::variable`]) is what keeps that run's step.
+//! is driven by the relative motion. Variable mass scaling
+//! ([`crate::solver::MassScaling::variable`]) keeps that run's step, but its composite
+//! elements, CSF most of all, keep losing volume (the added mass rises from 1.09 % to
+//! 2.42 % by 4.15 ms), which the linear mesh of the same head does not do.
 //!
 //! **Mass and step.** Row-sum lumping over the sub-tetrahedra, ρ V0_k / 4 to each of
 //! their nodes (corners get m/32; mid-edge nodes m/16 from the corner sub-tetrahedra plus
