@@ -1599,140 +1599,61 @@ impl Model {
     }
 
     /// Selective mass scaling (module doc): per-element density ratios, added nodal masses
-    /// and the report, from the unscaled element steps at displacement `u`.
+    /// and the report, from the unscaled element steps at displacement `u`; one loop over
+    /// the scaling order with the rules of [`rescale`] (mass, lumping, report).
     fn scale_masses(&mut self, ms: MassScaling, u: &[[f64; 3]]) {
-        let nh = self.mesh.hex.len();
-        let ne = nh + self.mesh.tet.len();
         let s = self.config.safety;
-        let ns = self.shells.len();
-        let n10 = self.mesh.tet10.len();
-        let mut time_scale = vec![1.0; ne + ns + n10];
-        let mut added = vec![0.0; ne + ns + n10];
-        let mut per_material = vec![0.0; self.materials.len()];
-        let (mut original, mut total, mut natural) = (0.0, 0.0, f64::INFINITY);
-        let (mut scaled_hex, mut scaled_tet, mut max_ratio) = (0, 0, 1.0f64);
-        for e in 0..ne {
-            let (dte, mat, v0, conn): (f64, usize, f64, &[u32]) = if e < nh {
-                let m = self.mesh.hex_material[e] as usize;
-                (
-                    self.hex_natural_step(e, u),
-                    m,
-                    self.hex_v0[e],
-                    &self.mesh.hex[e],
-                )
-            } else {
-                let t = e - nh;
-                let m = self.mesh.tet_material[t] as usize;
-                (
-                    self.tet_natural_step(t, u),
-                    m,
-                    self.tet_v0[t],
-                    &self.mesh.tet[t],
-                )
-            };
-            let m0 = self.materials[mat].density() * v0;
-            original += m0;
+        let n = self.scaling_len();
+        self.time_scale = vec![1.0; n];
+        self.added_mass = vec![0.0; n];
+        self.scaling_report = Some(MassScalingReport {
+            target_dt: ms.target_dt,
+            natural_dt: f64::INFINITY,
+            original_mass: 0.0,
+            added_mass: 0.0,
+            added_fraction: 0.0,
+            added_per_material: vec![0.0; self.materials.len()],
+            scaled_hex: 0,
+            scaled_tet: 0,
+            scaled_shells: 0,
+            added_per_membrane: vec![0.0; self.shells.set.materials.len()],
+            max_density_ratio: 1.0,
+            warnings: Vec::new(),
+        });
+        let (mut original, mut natural) = (0.0, f64::INFINITY);
+        let mut delta = vec![0.0; self.mass.len()];
+        for g in 0..n {
+            let dte = self.natural_step_of(g, u);
+            original += self.element_mass0(g).0;
             natural = natural.min(s * dte);
             if s * dte < ms.target_dt {
-                let q = ms.target_dt / (s * dte);
-                let ratio = q * q;
-                let dm = m0 * (ratio - 1.0);
-                time_scale[e] = q;
-                added[e] = dm;
-                per_material[mat] += dm;
-                total += dm;
-                max_ratio = max_ratio.max(ratio);
-                if e < nh {
-                    scaled_hex += 1;
-                } else {
-                    scaled_tet += 1;
-                }
-                let share = dm / conn.len() as f64;
-                for &n in conn {
-                    self.mass[n as usize] += share;
-                }
+                self.raise_scale(g, ms.target_dt / (s * dte), &mut delta);
             }
         }
-        // Membrane shells: the same rule, the added mass lumped as the shell's own.
-        let mut per_membrane = vec![0.0; self.shells.set.materials.len()];
-        let mut scaled_shells = 0;
-        for sh in 0..ns {
-            let dte = self.shells.natural_step(sh, &self.mesh.nodes, u);
-            let m0 = self.shells.mass(sh);
-            original += m0;
-            natural = natural.min(s * dte);
-            if s * dte < ms.target_dt {
-                let q = ms.target_dt / (s * dte);
-                let ratio = q * q;
-                let dm = m0 * (ratio - 1.0);
-                time_scale[ne + sh] = q;
-                added[ne + sh] = dm;
-                per_membrane[self.shells.material(sh)] += dm;
-                total += dm;
-                max_ratio = max_ratio.max(ratio);
-                scaled_shells += 1;
-                for (&n, &w) in self.shells.nodes(sh).iter().zip(self.shells.fractions(sh)) {
-                    self.mass[n as usize] += dm * w;
-                }
-            }
+        for (m, d) in self.mass.iter_mut().zip(&delta) {
+            *m += d;
         }
-        // Quadratic tetrahedra: the added mass lumped by the HRZ fractions.
-        for e in 0..n10 {
-            let dte = self.tet10_natural_step(e, u);
-            let mat = self.mesh.tet10_material[e] as usize;
-            let m0 = self.materials[mat].density() * self.tet10_v0[e];
-            original += m0;
-            natural = natural.min(s * dte);
-            if s * dte < ms.target_dt {
-                let q = ms.target_dt / (s * dte);
-                let ratio = q * q;
-                let dm = m0 * (ratio - 1.0);
-                time_scale[ne + ns + e] = q;
-                added[ne + ns + e] = dm;
-                per_material[mat] += dm;
-                total += dm;
-                max_ratio = max_ratio.max(ratio);
-                scaled_tet += 1;
-                for (&n, &mi) in self.mesh.tet10[e].iter().zip(&self.tet10_mass[e]) {
-                    self.mass[n as usize] += dm * mi / m0;
-                }
-            }
-        }
-        let fraction = if original > 0.0 {
-            total / original
+        let r = self.scaling_report.as_mut().expect("set above");
+        r.natural_dt = natural;
+        r.original_mass = original;
+        r.added_fraction = if original > 0.0 {
+            r.added_mass / original
         } else {
             0.0
         };
-        let mut warnings = Vec::new();
-        if fraction > ms.warn_above {
-            warnings.push(format!(
+        if r.added_fraction > ms.warn_above {
+            r.warnings.push(format!(
                 "mass scaling to Δt = {:e} s added {:e} kg, {:.4} % of the model's {:e} kg \
                  (above the {:.4} % limit; {} elements scaled, density ratio up to {:.4})",
                 ms.target_dt,
-                total,
-                100.0 * fraction,
+                r.added_mass,
+                100.0 * r.added_fraction,
                 original,
                 100.0 * ms.warn_above,
-                scaled_hex + scaled_tet + scaled_shells,
-                max_ratio
+                r.scaled_hex + r.scaled_tet + r.scaled_shells,
+                r.max_density_ratio
             ));
         }
-        self.time_scale = time_scale;
-        self.added_mass = added;
-        self.scaling_report = Some(MassScalingReport {
-            target_dt: ms.target_dt,
-            natural_dt: natural,
-            original_mass: original,
-            added_mass: total,
-            added_fraction: fraction,
-            added_per_material: per_material,
-            scaled_hex,
-            scaled_tet,
-            scaled_shells,
-            added_per_membrane: per_membrane,
-            max_density_ratio: max_ratio,
-            warnings,
-        });
     }
 
     /// Unscaled stable step L_e / c_e (s) of hexahedron `e` at displacement `u`.

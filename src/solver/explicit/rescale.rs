@@ -51,7 +51,7 @@ pub(super) struct Setup {
 }
 
 /// What an element of the scaling order is.
-enum Owner {
+pub(super) enum Owner {
     /// A solid of material index m.
     Solid(usize),
     /// A membrane shell of membrane material index m.
@@ -61,13 +61,13 @@ enum Owner {
 impl Model {
     /// Number of elements in the scaling order (hexahedra, tetrahedra, shells, quadratic
     /// tetrahedra).
-    fn scaling_len(&self) -> usize {
+    pub(super) fn scaling_len(&self) -> usize {
         self.mesh.hex.len() + self.mesh.tet.len() + self.shells.len() + self.mesh.tet10.len()
     }
 
     /// Unscaled natural step (s) of element `g` of the scaling order at displacement `u`
     /// (0 for an inverted element).
-    fn natural_step_of(&self, g: usize, u: &[[f64; 3]]) -> f64 {
+    pub(super) fn natural_step_of(&self, g: usize, u: &[[f64; 3]]) -> f64 {
         let nh = self.mesh.hex.len();
         let ne = nh + self.mesh.tet.len();
         let ns = self.shells.len();
@@ -83,7 +83,7 @@ impl Model {
     }
 
     /// Unscaled mass ρ V0 (kg) and owner of element `g` of the scaling order.
-    fn element_mass0(&self, g: usize) -> (f64, Owner) {
+    pub(super) fn element_mass0(&self, g: usize) -> (f64, Owner) {
         let nh = self.mesh.hex.len();
         let ne = nh + self.mesh.tet.len();
         let ns = self.shells.len();
@@ -133,7 +133,7 @@ impl Model {
             }
         } else {
             let e = g - ne - ns;
-            let m0: f64 = self.tet10_mass[e].iter().sum();
+            let m0 = self.element_mass0(g).0;
             for (&n, &mi) in self.mesh.tet10[e].iter().zip(&self.tet10_mass[e]) {
                 out[n as usize] += dm * mi / m0;
             }
@@ -142,7 +142,7 @@ impl Model {
 
     /// Sets element `g`'s time scale to `q` (≥ its current one), adding its mass to
     /// `delta` (per node) and to the report; returns the added mass (kg).
-    fn raise_scale(&mut self, g: usize, q: f64, delta: &mut [f64]) -> f64 {
+    pub(super) fn raise_scale(&mut self, g: usize, q: f64, delta: &mut [f64]) -> f64 {
         let q0 = self.time_scale[g];
         let (m0, owner) = self.element_mass0(g);
         let dm = m0 * (q * q - q0 * q0);
