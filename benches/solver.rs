@@ -358,6 +358,7 @@ fn main() {
             ("P2/P0", Tet10Formulation::ElementPressure),
             ("P2/P1", Tet10Formulation::NodalPressure),
             ("composite", Tet10Formulation::Composite),
+            ("composite nodal", Tet10Formulation::CompositeNodal),
         ] {
             bench(&format!("block tet10 {label} ({n})"), mesh.clone(), None, f);
         }

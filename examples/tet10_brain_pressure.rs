@@ -98,6 +98,7 @@ fn main() -> Result<(), Box<dyn std::error::Error>> {
             end_time: 0.5 * t_pulse,
             mass_scaling_dt: None,
             mass_scaling_variable: true,
+            tet10: Default::default(),
             sensors: Some(vec![sensor("front", 7.0), sensor("back", -7.0)]),
             brain: Some(vec!["cerebrum_grey_matter".into()]),
             thresholds: ThresholdSpec::default(),

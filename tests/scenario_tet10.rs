@@ -90,6 +90,7 @@ fn config(labels: &Path, quadratic: &[&str], loads: Vec<LoadSpec>, end: f64) -> 
         end_time: end,
         mass_scaling_dt: None,
         mass_scaling_variable: true,
+        tet10: Default::default(),
         sensors: Some(vec![
             SensorSpec {
                 name: "centre".into(),

@@ -272,6 +272,25 @@ fn tet10_composite_sphere_carries_rho_a() {
     }
 }
 
+/// Quadratic tetrahedra, the composite with its pressure on all 10 nodes: the same, with
+/// the average-nodal-pressure scatter of linear tetrahedra.
+#[test]
+fn tet10_composite_nodal_sphere_carries_rho_a() {
+    let f = accelerated_sphere(
+        MeshMethod::Tet,
+        5e-3,
+        true,
+        Tet10Formulation::CompositeNodal,
+    );
+    check("tet10 composite nodal", &f);
+    assert!(f.residual < 0.01, "{f:?}");
+    for &(t, r) in &f.history {
+        if t > 0.2e-3 {
+            assert!((r + 1.0).abs() < 0.05, "t = {t:e}: {r}");
+        }
+    }
+}
+
 /// The P2 quadratic tetrahedra (P2/P0 and P2/P1). Settled, both carry ρ a, the nodal
 /// pressure (P2/P1) with about a tenth of the element-pressure (P2/P0) scatter. During
 /// and after the ramp both lag and ring (printed history: about 0.6 of ρ a(t) at 0.1 ms):

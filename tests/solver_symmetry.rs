@@ -112,6 +112,7 @@ fn tangent_is_symmetric_for_every_element_and_material() {
             Tet10Formulation::ElementPressure,
             Tet10Formulation::NodalPressure,
             Tet10Formulation::Composite,
+            Tet10Formulation::CompositeNodal,
         ] {
             let m = mixed(n, size, |e| e % 2 == 1);
             let mesh = Mesh {

@@ -16,10 +16,11 @@ use solver_common::*;
 
 /// A mixed mesh of a perturbed block: Kuhn tetrahedra, element e quadratic where `q(e)`.
 /// The formulations of the quadratic tetrahedron.
-const FORMULATIONS: [Tet10Formulation; 3] = [
+const FORMULATIONS: [Tet10Formulation; 4] = [
     Tet10Formulation::ElementPressure,
     Tet10Formulation::NodalPressure,
     Tet10Formulation::Composite,
+    Tet10Formulation::CompositeNodal,
 ];
 
 /// The default configuration with quadratic formulation `f`.
@@ -138,6 +139,7 @@ fn wave_arrival_time_in_a_tet10_bar() {
         (Tet10Formulation::ElementPressure, 0.03),
         (Tet10Formulation::NodalPressure, 0.05),
         (Tet10Formulation::Composite, 0.05),
+        (Tet10Formulation::CompositeNodal, 0.05),
     ] {
         wave_arrival(f, tol);
     }
@@ -377,8 +379,35 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
         f10.clone(),
         Tet10Formulation::NodalPressure,
     );
-    let (c, c_avg, c_rms, c_crms) =
-        lame_solve(solver_mesh(&coarse, 0), f10, Tet10Formulation::Composite);
+    let (c, c_avg, c_rms, c_crms) = lame_solve(
+        solver_mesh(&coarse, 0),
+        f10.clone(),
+        Tet10Formulation::Composite,
+    );
+    let (a, a_avg, a_rms, a_crms) = lame_solve(
+        solver_mesh(&coarse, 0),
+        f10,
+        Tet10Formulation::CompositeNodal,
+    );
+    println!(
+        "Lamé cylinder, tet10 composite nodal (4×8): {a:.6e} ({:+.2} %), element mean stress / \
+         exact: mean {a_avg:.3} RMS dev {:.1} % (cell averages {:.1} %)",
+        100.0 * (a / ur - 1.0),
+        100.0 * a_rms,
+        100.0 * a_crms
+    );
+    assert!(
+        (a / ur - 1.0).abs() < 0.03,
+        "tet10 composite nodal {a} vs exact {ur}"
+    );
+    assert!(
+        (a_avg - 1.0).abs() < 0.05,
+        "tet10 composite nodal mean {a_avg}"
+    );
+    assert!(
+        a_crms < 0.05,
+        "tet10 composite nodal cell averages {a_crms}"
+    );
     println!(
         "Lamé cylinder, tet10 composite (4×8): {c:.6e} ({:+.2} %), element mean stress / \
          exact: mean {c_avg:.3} RMS dev {:.1} % (cell averages {:.1} %)",
@@ -940,6 +969,11 @@ fn confined_fluid_column_carries_the_hydrostatic_gradient() {
             Tet10Formulation::NodalPressure,
         ),
         ("brain, composite", brain(), Tet10Formulation::Composite),
+        (
+            "brain, composite nodal",
+            brain(),
+            Tet10Formulation::CompositeNodal,
+        ),
     ] {
         let config = SolverConfig {
             constraints: vec![
@@ -987,4 +1021,111 @@ fn confined_fluid_column_carries_the_hydrostatic_gradient() {
         assert!((slope - 1.0).abs() < 0.01, "{name}: slope {slope}");
         assert!(worst < 0.02, "{name}: worst {worst}");
     }
+}
+
+/// Volume traded between linear simplices (the composite's sub-tetrahedra, or linear
+/// tetrahedra). A block of a fluid-like solid (K = 10⁵ G, as CSF), its boundary fixed,
+/// under random interior nodal forces: the static response of the continuum is isochoric
+/// to O(G/K). Measured: the ratio of the RMS volumetric strain to the RMS deviatoric
+/// strain of the simplices (volume-weighted).
+fn traded_volume(m: &MixedBlock, size: [f64; 3], f: Tet10Formulation) -> f64 {
+    use headmodel::solver::{tet10_composite::Reference, tet4};
+    let nn = m.nodes.len();
+    let g = 1e3;
+    let free: Vec<usize> = (0..nn)
+        .filter(|&i| !on_boundary(m.nodes[i], size))
+        .flat_map(|i| [3 * i, 3 * i + 1, 3 * i + 2])
+        .collect();
+    let mut r = Lcg(3);
+    let load: Vec<f64> = free.iter().map(|_| r.next()).collect();
+    let model = Model::new(
+        solver_mesh(m, 0),
+        vec![linear_kg(1e5 * g, g, 1000.0)],
+        with(f),
+    )
+    .unwrap();
+    let mut state = model.initial_state();
+    let mut scratch = model.scratch();
+    let eps = 1e-9;
+    let nf = free.len();
+    let mut kmat = DMatrix::<f64>::zeros(nf, nf);
+    for (c, &dof) in free.iter().enumerate() {
+        let mut col = vec![0.0; 3 * nn];
+        for s in [1.0, -1.0] {
+            state.displacement[dof / 3][dof % 3] = s * eps;
+            model.internal_forces(&mut state, &mut scratch).unwrap();
+            for (i, fi) in scratch.internal().iter().enumerate() {
+                for d in 0..3 {
+                    col[3 * i + d] += s * fi[d];
+                }
+            }
+        }
+        state.displacement[dof / 3][dof % 3] = 0.0;
+        for (row, &d) in free.iter().enumerate() {
+            kmat[(row, c)] = col[d] / (2.0 * eps);
+        }
+    }
+    let u = kmat
+        .lu()
+        .solve(&DVector::from_column_slice(&load))
+        .expect("non-singular stiffness");
+    let mut full = vec![[0.0; 3]; nn];
+    for (row, &d) in free.iter().enumerate() {
+        full[d / 3][d % 3] = u[row];
+    }
+    // Linear simplices: global nodes, reference gradients B0 (1/m), volume V0 (m³).
+    let mut simplices: Vec<([u32; 4], [[f64; 3]; 4], f64)> = Vec::new();
+    for conn in &m.tet10 {
+        let re = Reference::new(&conn.map(|i| m.nodes[i as usize])).unwrap();
+        for k in 0..8 {
+            simplices.push((re.sub[k].map(|i| conn[i as usize]), re.b0[k], re.v0[k]));
+        }
+    }
+    for conn in &m.tet {
+        let (d, v) = tet4::volume_derivatives(&conn.map(|i| m.nodes[i as usize]));
+        simplices.push((*conn, d.map(|g| g.map(|c| c / v)), v));
+    }
+    let (mut vol, mut dev) = (0.0, 0.0);
+    for (nodes, b0, v0) in &simplices {
+        let mut h = nalgebra::Matrix3::<f64>::zeros();
+        for (&i, b) in nodes.iter().zip(b0) {
+            h += nalgebra::Vector3::from(full[i as usize]) * nalgebra::RowVector3::from(*b);
+        }
+        let tr = h.trace();
+        let d2 =
+            (0.5 * (h + h.transpose()) - nalgebra::Matrix3::identity() * (tr / 3.0)).norm_squared();
+        vol += v0 * tr * tr;
+        dev += v0 * d2;
+    }
+    (vol / dev).sqrt()
+}
+
+/// The composite's sub-tetrahedra trade volume among themselves: with the corner pressure
+/// (4 slots per interior corner against 8 sub-tetrahedra per element) more than with the
+/// pressure on all 10 nodes, which matches the linear ANP tetrahedra on the grid of the
+/// same nodes ([`traded_volume`]).
+#[test]
+fn all_node_pressure_holds_the_sub_tetrahedra_volumes() {
+    let size = [6e-3; 3];
+    let quad = block::tet4_to_mixed(
+        &perturbed_block([3; 3], size, 0.15, 5),
+        &block::tetrahedra([3; 3]),
+        |_| true,
+    );
+    let lin = block::tet4_to_mixed(
+        &perturbed_block([6; 3], size, 0.15, 5),
+        &block::tetrahedra([6; 3]),
+        |_| false,
+    );
+    assert_eq!(quad.nodes.len(), lin.nodes.len());
+    let corner = traded_volume(&quad, size, Tet10Formulation::Composite);
+    let nodal = traded_volume(&quad, size, Tet10Formulation::CompositeNodal);
+    let anp = traded_volume(&lin, size, Tet10Formulation::default());
+    println!(
+        "volume traded (RMS volumetric / deviatoric strain, K/G = 1e5): composite corner \
+         pressure {corner:.3e}, all-node pressure {nodal:.3e}; tet4 ANP on the same nodes \
+         {anp:.3e}"
+    );
+    assert!(nodal < 0.8 * corner, "{nodal} vs {corner}");
+    assert!(nodal < 1.1 * anp, "{nodal} vs {anp}");
 }

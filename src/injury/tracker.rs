@@ -460,7 +460,7 @@ impl InjuryTracker {
             volume.push(model.tet_reference_volume()[t as usize]);
         }
         let mut tet10_b0 = Vec::with_capacity(tet10.len());
-        let composite = model.config().tet10 == crate::solver::Tet10Formulation::Composite;
+        let composite = model.config().tet10.is_composite();
         for &q in &tet10 {
             let x0: [[f64; 3]; 10] = mesh.tet10[q as usize].map(|n| mesh.nodes[n as usize]);
             if composite {

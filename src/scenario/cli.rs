@@ -7,6 +7,7 @@ use super::run::{run, RunOptions, RunSummary};
 use super::ScenarioError;
 use crate::mesh::cli::{parse_length, parse_quadratic, MethodArg};
 use crate::mesh::MeshMethod;
+use crate::solver::Tet10Formulation;
 
 /// Which case to run.
 #[derive(Debug, Clone, clap::Subcommand)]
@@ -59,6 +60,19 @@ pub enum CaseArg {
     },
 }
 
+/// `--tet10`: the quadratic tetrahedra's formulation ([`Tet10Formulation`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum Tet10Arg {
+    /// Composite, 8 linear sub-tetrahedra with a P1 pressure at the corners.
+    Composite,
+    /// Composite with the nodal pressure on all 10 nodes.
+    CompositeNodal,
+    /// P2 displacement, P1 nodal pressure (P2/P1).
+    NodalPressure,
+    /// P2 displacement, one pressure per element (P2/P0).
+    ElementPressure,
+}
+
 /// Options shared by every case.
 #[derive(Debug, Clone, clap::Args)]
 pub struct CommonArgs {
@@ -90,6 +104,9 @@ pub struct CommonArgs {
     /// of re-scaling the elements whose step falls below the target during the run.
     #[arg(long)]
     pub mass_scaling_fixed: bool,
+    /// Formulation of the quadratic tetrahedra (default: composite).
+    #[arg(long, value_enum)]
+    pub tet10: Option<Tet10Arg>,
     /// Worker threads (0: all cores).
     #[arg(long)]
     pub threads: Option<usize>,
@@ -239,6 +256,14 @@ pub fn config_from_args(case: &CaseArg) -> Result<(ScenarioConfig, CommonArgs), 
     if common.mass_scaling_fixed {
         cfg.mass_scaling_variable = false;
     }
+    if let Some(f) = common.tet10 {
+        cfg.tet10 = match f {
+            Tet10Arg::Composite => Tet10Formulation::Composite,
+            Tet10Arg::CompositeNodal => Tet10Formulation::CompositeNodal,
+            Tet10Arg::NodalPressure => Tet10Formulation::NodalPressure,
+            Tet10Arg::ElementPressure => Tet10Formulation::ElementPressure,
+        };
+    }
     if let Some(n) = common.threads {
         cfg.threads = n;
     }
@@ -309,5 +334,24 @@ mod tests {
             .to_string();
         assert!(e.contains("quadratic"), "{e}");
         assert!(nahum_with(&[]).unwrap().mesh.quadratic.is_empty());
+    }
+
+    #[test]
+    fn tet10_flag_picks_the_formulation() {
+        assert_eq!(nahum_with(&[]).unwrap().tet10, Tet10Formulation::default());
+        for (arg, f) in [
+            ("composite", Tet10Formulation::Composite),
+            ("composite-nodal", Tet10Formulation::CompositeNodal),
+            ("nodal-pressure", Tet10Formulation::NodalPressure),
+            ("element-pressure", Tet10Formulation::ElementPressure),
+        ] {
+            let c = nahum_with(&["--quadratic", "paper", "--tet10", arg]).unwrap();
+            assert_eq!(c.tet10, f);
+            // The JSON spelling round-trips.
+            let json = serde_json::to_string(&c).unwrap();
+            assert_eq!(ScenarioConfig::from_json(&json, "x").unwrap().tet10, f);
+        }
+        let e = nahum_with(&["--tet10", "p3"]).unwrap_err().to_string();
+        assert!(e.contains("--tet10"), "{e}");
     }
 }

@@ -188,6 +188,11 @@ pub struct ScenarioConfig {
     /// and the step falls instead.
     #[serde(default = "yes")]
     pub mass_scaling_variable: bool,
+    /// Formulation of the quadratic tetrahedra of a mixed mesh (`"composite"`, the
+    /// default, `"composite_nodal"`, `"nodal_pressure"`, `"element_pressure"`;
+    /// [`crate::solver::Tet10Formulation`]).
+    #[serde(default)]
+    pub tet10: crate::solver::Tet10Formulation,
     /// Sensors; `None`: the four default sites (frontal, parietal, occipital, posterior
     /// fossa).
     #[serde(default)]
@@ -264,6 +269,7 @@ impl ScenarioConfig {
             end_time: 20e-3,
             mass_scaling_dt: Some(default_mass_scaling_dt(h)),
             mass_scaling_variable: true,
+            tet10: Default::default(),
             sensors: None,
             brain: None,
             thresholds: ThresholdSpec::default(),

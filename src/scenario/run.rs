@@ -46,6 +46,7 @@ use crate::solver::contact::{impact_site, Impactor, ImpactorFace, PadLaw};
 use crate::solver::loads::{
     facet_midsides, ForceHistory, ForcePatch, IncidentWave, PressureHistory,
 };
+use crate::solver::Tet10Formulation;
 use crate::solver::{
     from_mesh, gas_free_quadratic, solver_structure, MassScaling, Model, SolverConfig, SolverState,
 };
@@ -189,8 +190,14 @@ impl Case {
             Solids::Tet10(mixed) => {
                 let nq = mixed.midside.iter().filter(|m| m.is_some()).count();
                 format!(
-                    "mixed tet4/tet10 ({} tet4, {nq} tet10)",
-                    mixed.corners.len() - nq
+                    "mixed tet4/tet10 ({} tet4, {nq} tet10, {})",
+                    mixed.corners.len() - nq,
+                    match config.tet10 {
+                        Tet10Formulation::Composite => "composite, corner pressure",
+                        Tet10Formulation::CompositeNodal => "composite, nodal pressure",
+                        Tet10Formulation::NodalPressure => "P2/P1",
+                        Tet10Formulation::ElementPressure => "P2/P0",
+                    }
                 )
             }
             s => s.kind().to_string(),
@@ -220,6 +227,7 @@ impl Case {
                 variable: config.mass_scaling_variable,
                 ..MassScaling::to_target(dt)
             }),
+            tet10: config.tet10,
             ..SolverConfig::default()
         };
         // The nodal masses (for the mass centre that locates the impact sites).

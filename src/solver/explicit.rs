@@ -105,10 +105,12 @@
 //! result is bit-identical for any number of threads; run inside `ThreadPool::install` to
 //! choose the pool. No allocation happens in [`Model::step`].
 //!
-//! **Quadratic tetrahedra and mid-side ties** ([`Mesh::tet10`]). Three formulations
-//! ([`SolverConfig::tet10`]): the default [`Tet10Formulation::Composite`]
-//! ([`super::tet10_composite`]: 8 linear sub-tetrahedra with their own material states,
-//! row-sum lumped mass, the P1 nodal pressure below, each sub-tetrahedron's tet4 step),
+//! **Quadratic tetrahedra and mid-side ties** ([`Mesh::tet10`]). Four formulations
+//! ([`SolverConfig::tet10`]): the composite elements ([`super::tet10_composite`]: 8 linear
+//! sub-tetrahedra with their own material states, row-sum lumped mass, each
+//! sub-tetrahedron's tet4 step) with the nodal pressure on all 10 nodes (the default,
+//! [`Tet10Formulation::CompositeNodal`]) or the P1 nodal pressure below
+//! ([`Tet10Formulation::Composite`]),
 //! and the P2 elements of [`super::tet10`] (P2/P0 mixed F-bar with 4 Gauss points, HRZ
 //! lumped mass, an element eigenvalue bound for the stable step), whose HRZ inertia lags
 //! under acceleration in near-incompressible tissue. With
@@ -126,7 +128,11 @@
 //! volumetric stiffness ([`tet10::eigenvalue_bound`] with `nodal`), which bounds the
 //! assembled nodal one (by Cauchy–Schwarz, (Σ_e δv_e,i)² / Σ_e W_e,i ≤ Σ_e δv_e,i² / W_e,i
 //! and δv_e,i² / W_e,i ≤ Σ_g w_g L_i δJ_g²); the composite element uses its sub-tetrahedra
-//! centroids and volumes for the Gauss points and weights. Their forces go to their own
+//! centroids and volumes for the Gauss points and weights.
+//! [`Tet10Formulation::CompositeNodal`] puts the composite element's slots on all 10
+//! nodes instead (entries 10 e + I, J̄_k the mean of its sub-tetrahedron's 4 nodes,
+//! [`tet10_composite`] module doc), the average nodal pressure of the linear tetrahedra
+//! on the sub-tetrahedra; the same Cauchy–Schwarz bound holds. Their forces go to their own
 //! blocks of the element force buffer (after the shells), their material states are
 //! [`SolverState::tet10_points`] (4 per element; the composite element's inner
 //! sub-tetrahedra [`SolverState::tet10_inner_points`]), their stresses
@@ -290,8 +296,10 @@ pub enum TetFormulation {
     },
 }
 
-/// How quadratic tetrahedra treat the volumetric response (module doc, [`tet10`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+/// How quadratic tetrahedra treat the volumetric response (module doc, [`tet10`]); in
+/// JSON snake case (`"composite_nodal"`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum Tet10Formulation {
     /// P2/P0: one volume ratio J̄ = V/V0 per element ([`tet10`] module doc).
     ElementPressure,
@@ -304,11 +312,38 @@ pub enum Tet10Formulation {
     NodalPressure,
     /// Composite P1-iso-P2 / P1 ([`super::tet10_composite`]): 8 linear sub-tetrahedra on
     /// the 10 nodes with their own material states ([`SolverState::tet10_inner_points`]
-    /// for the 4 inner ones), the P1 nodal pressure of [`Self::NodalPressure`] and
-    /// row-sum lumped masses, so that a pressure gradient balances the lumped inertia
-    /// (no shear-governed lag under inertial loads). The default.
-    #[default]
+    /// for the 4 inner ones), the P1 nodal pressure of [`Self::NodalPressure`] (slots at
+    /// the corners) and row-sum lumped masses, so that a pressure gradient balances the
+    /// lumped inertia (no shear-governed lag under inertial loads). With 4 slots per
+    /// corner node against 8 sub-tetrahedra per element, the sub-tetrahedra trade volume
+    /// among themselves at no volumetric cost; on the paper's 6 mm mixed head this lets
+    /// CSF and brain elements collapse within 4 ms (README).
     Composite,
+    /// The composite element with its nodal pressure on all 10 nodes instead of the
+    /// corners ([`tet10_composite::PressureNodes::All`]): the average nodal pressure of
+    /// [`TetFormulation::AverageNodalPressure`] on the sub-tetrahedra, one slot per (node,
+    /// material) pair over corner and mid-edge nodes, J̄_k the mean of its 4 nodes' J_s.
+    /// About 1.4 slots per element instead of 0.18, so the sub-tetrahedra trade no more
+    /// volume than linear ANP tetrahedra on the same nodes (tests/solver_tet10.rs), and
+    /// the inertial balance of [`Self::Composite`] is kept (a linear pressure is in both
+    /// spaces). The default.
+    #[default]
+    CompositeNodal,
+}
+
+impl Tet10Formulation {
+    /// Whether the elements are composite ([`super::tet10_composite`]).
+    pub fn is_composite(self) -> bool {
+        matches!(self, Self::Composite | Self::CompositeNodal)
+    }
+
+    /// The composite element's pressure nodes (corners unless [`Self::CompositeNodal`]).
+    pub fn pressure_nodes(self) -> tet10_composite::PressureNodes {
+        match self {
+            Self::CompositeNodal => tet10_composite::PressureNodes::All,
+            _ => tet10_composite::PressureNodes::Corners,
+        }
+    }
 }
 
 /// A node set whose selected velocity components are prescribed (m/s); zero velocity is a
@@ -604,7 +639,7 @@ pub struct SolverState {
     #[serde(default)]
     pub tet10_points: Vec<[PointState; 4]>,
     /// Material states of the 4 inner sub-tetrahedra of each quadratic tetrahedron with
-    /// [`Tet10Formulation::Composite`] (its corner sub-tetrahedra use
+    /// a composite formulation ([`Tet10Formulation::is_composite`]; its corner sub-tetrahedra use
     /// [`Self::tet10_points`]); empty otherwise.
     #[serde(default)]
     pub tet10_inner_points: Vec<[PointState; 4]>,
@@ -682,8 +717,9 @@ pub struct Scratch {
     elem: Vec<ElemRecord>,
     tet_volume: Vec<f64>,
     slot_volume: Vec<f64>,
-    /// Current corner volume shares v_e,i of each quadratic tetrahedron (P2/P1).
-    tet10_corner: Vec<[f64; 4]>,
+    /// Current pressure-node volume shares v_e,i of each quadratic tetrahedron (P2/P1:
+    /// corners 0–3; composite: [`tet10_composite::pressure_volumes`]).
+    tet10_corner: Vec<[f64; 10]>,
     /// Volume ratio J_s of each quadratic (node, material) slot (P2/P1).
     slot10_ratio: Vec<f64>,
     node_energy: Vec<[f64; 4]>,
@@ -765,7 +801,7 @@ pub struct Model {
     gather_ptr: Vec<u32>,
     gather_idx: Vec<u32>,
     /// Average-nodal-pressure slots of the tetrahedra (entries 4e + corner).
-    slots: CornerSlots,
+    slots: CornerSlots<4>,
     bc_mask: Vec<u8>,
     bc_velocity: Vec<[f64; 3]>,
     /// Per element sqrt(ρ'/ρ) (hexahedra, tetrahedra, then shells); empty: no scaling.
@@ -791,30 +827,31 @@ pub struct Model {
     /// Per material (K, μ) of the tet10 step bound: K = ρc² − 4μ/3, μ the initial shear
     /// modulus (Pa).
     bound_moduli: Vec<(f64, f64)>,
-    /// P1 nodal-pressure slots of the quadratic tetrahedra's corners (W_s = Σ W_e,i).
-    slots10: CornerSlots,
+    /// Nodal-pressure slots of the quadratic tetrahedra's pressure nodes (entries 10 e + i;
+    /// corners, or all 10 nodes with [`Tet10Formulation::CompositeNodal`]; W_s = Σ W_e,i).
+    slots10: CornerSlots<10>,
     /// Composite sub-tetrahedra of every quadratic tetrahedron
-    /// ([`Tet10Formulation::Composite`]; empty otherwise).
+    /// ([`Tet10Formulation::is_composite`]; empty otherwise).
     composite: Vec<tet10_composite::Reference>,
     /// Per material: whether its elements take the averaged volume ratio (F-bar; nodal
     /// pressure, P2/P0, P2/P1, composite) or their own J ([`Solid::admits_f_bar`]).
     f_bar: Vec<bool>,
 }
 
-/// Nodal-pressure slots: one per (node, material) pair of element corners, in ascending
-/// (node, material) order. `of[e][c]` is the slot of corner c of element e, `entry`
-/// (CSR by `ptr`) the entries 4e + c of each slot ascending, `w0` the sum of the entries'
-/// reference weights (m³).
+/// Nodal-pressure slots: one per (node, material) pair of element nodes (N per element),
+/// in ascending (node, material) order. `of[e][c]` is the slot of node c of element e (0
+/// for a node that is not a pressure node), `entry` (CSR by `ptr`) the entries N e + c of
+/// each slot ascending, `w0` the sum of the entries' reference weights (m³).
 #[derive(Debug, Clone, Default)]
-struct CornerSlots {
-    of: Vec<[u32; 4]>,
+struct CornerSlots<const N: usize> {
+    of: Vec<[u32; N]>,
     ptr: Vec<u32>,
     entry: Vec<u32>,
     w0: Vec<f64>,
 }
 
-impl CornerSlots {
-    /// The slots of `corners` (node, material, entry 4e + c) of `n_elem` elements, with
+impl<const N: usize> CornerSlots<N> {
+    /// The slots of `corners` (node, material, entry N e + c) of `n_elem` elements, with
     /// reference weight `weight(entry)` (m³).
     fn new(
         corners: impl Iterator<Item = (u32, u32, u32)>,
@@ -824,7 +861,7 @@ impl CornerSlots {
         let mut corners: Vec<(u32, u32, u32)> = corners.collect();
         corners.sort_unstable();
         let mut out = Self {
-            of: vec![[0u32; 4]; n_elem],
+            of: vec![[0u32; N]; n_elem],
             ptr: vec![0u32],
             entry: Vec::with_capacity(corners.len()),
             w0: Vec::new(),
@@ -838,7 +875,7 @@ impl CornerSlots {
                 let entry = corners[i].2 as usize;
                 out.entry.push(entry as u32);
                 w0 += weight(entry);
-                out.of[entry / 4][entry % 4] = s;
+                out.of[entry / N][entry % N] = s;
                 i += 1;
             }
             out.w0.push(w0);
@@ -1113,13 +1150,15 @@ impl Model {
             })?;
             let v = r.volume();
             let m = materials[mesh.tet10_material[e] as usize].density() * v;
-            let me = if config.tet10 == Tet10Formulation::Composite {
-                let c = tet10_composite::Reference::new(&x).map_err(|k| {
-                    invalid(
-                        format!("tet10 {e}"),
-                        format!("composite sub-tetrahedron {k} has a volume ≤ 0"),
-                    )
-                })?;
+            let me = if config.tet10.is_composite() {
+                let c =
+                    tet10_composite::Reference::with_pressure(&x, config.tet10.pressure_nodes())
+                        .map_err(|k| {
+                            invalid(
+                                format!("tet10 {e}"),
+                                format!("composite sub-tetrahedron {k} has a volume ≤ 0"),
+                            )
+                        })?;
                 let f = c.mass_fractions();
                 composite.push(c);
                 f.map(|f| f * m)
@@ -1249,20 +1288,24 @@ impl Model {
             mesh.tet.len(),
             |entry| 0.25 * tet_v0[entry / 4],
         );
-        // P2/P1 and composite slots: one per (corner node, material) pair of the quadratic
-        // tetrahedra.
-        let slots10 = CornerSlots::new(
+        // P2/P1 and composite slots: one per (pressure node, material) pair of the
+        // quadratic tetrahedra (the corners, or all 10 nodes with the all-node composite).
+        let pressure_nodes = match config.tet10 {
+            Tet10Formulation::CompositeNodal => 10,
+            _ => 4,
+        };
+        let slots10 = CornerSlots::<10>::new(
             mesh.tet10.iter().enumerate().flat_map(|(e, conn)| {
                 let m = mesh.tet10_material[e];
-                conn[..4]
+                conn[..pressure_nodes]
                     .iter()
                     .enumerate()
-                    .map(move |(c, &n)| (n, m, (4 * e + c) as u32))
+                    .map(move |(c, &n)| (n, m, (10 * e + c) as u32))
             }),
             mesh.tet10.len(),
-            |entry| match composite.get(entry / 4) {
-                Some(c) => c.corner_weights()[entry % 4],
-                None => tet10_ref[entry / 4].corner_weights()[entry % 4],
+            |entry| match composite.get(entry / 10) {
+                Some(c) => c.pressure_weights()[entry % 10],
+                None => tet10_ref[entry / 10].corner_weights()[entry % 10],
             },
         );
         // Constraints.
@@ -1795,7 +1838,7 @@ impl Model {
             ],
             tet_volume: vec![0.0; nt],
             slot_volume: vec![0.0; self.slots.w0.len()],
-            tet10_corner: vec![[0.0; 4]; self.mesh.tet10.len()],
+            tet10_corner: vec![[0.0; 10]; self.mesh.tet10.len()],
             slot10_ratio: vec![0.0; self.slots10.w0.len()],
             node_energy: vec![[0.0; 4]; nn],
             contact_candidate: vec![
@@ -2158,7 +2201,7 @@ impl Model {
         e: usize,
         u: &[[f64; 3]],
         v: &[[f64; 3]],
-        corner_j: Option<&[f64; 4]>,
+        corner_j: Option<&[f64; 10]>,
         corner: &mut [PointState; 4],
         inner: &mut [PointState; 4],
         out: &mut [[f64; 3]],
@@ -2395,18 +2438,21 @@ impl Model {
                         let conn = &self.mesh.tet10[e];
                         let ue = gather(conn, u);
                         *vol = match self.composite.get(e) {
-                            Some(r) => tet10_composite::corner_volumes(
+                            Some(r) => tet10_composite::pressure_volumes(
                                 r,
                                 &gather(conn, &self.mesh.nodes),
                                 &ue,
                             ),
-                            None => tet10::corner_volumes(&self.tet10_ref[e], &ue),
+                            None => {
+                                let c = tet10::corner_volumes(&self.tet10_ref[e], &ue);
+                                std::array::from_fn(|i| if i < 4 { c[i] } else { 0.0 })
+                            }
                         };
                     }
                 });
             let cv = &scratch.tet10_corner[..];
             self.slots10
-                .ratios(&mut scratch.slot10_ratio, |i| cv[i / 4][i % 4]);
+                .ratios(&mut scratch.slot10_ratio, |i| cv[i / 10][i % 10]);
         }
         let sj = &scratch.slot10_ratio[..];
         if !self.composite.is_empty() {
@@ -2442,7 +2488,10 @@ impl Model {
                 .for_each(|(c, ((fc, pc), flc))| {
                     for (k, p) in pc.iter_mut().enumerate() {
                         let e = c * CHUNK + k;
-                        let corner_j = nodal.then(|| self.slots10.of[e].map(|s| sj[s as usize]));
+                        let corner_j = nodal.then(|| {
+                            let s = &self.slots10.of[e];
+                            [0, 1, 2, 3].map(|i| sj[s[i] as usize])
+                        });
                         let volume = if !self.f_bar[self.mesh.tet10_material[e] as usize] {
                             tet10::VolumeRatio::Own
                         } else if let Some(c) = &corner_j {

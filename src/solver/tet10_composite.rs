@@ -35,6 +35,22 @@
 //! P1-iso-P2 / P1 pair is the inf–sup stable Bercovier–Pironneau element: no locking, no
 //! spurious pressure modes.
 //!
+//! **Pressure on all 10 nodes** ([`PressureNodes::All`],
+//! [`crate::solver::Tet10Formulation::CompositeNodal`]). The same with weights
+//! w_kI = ¼ at sub-tetrahedron k's own 4 nodes instead of L_ki at the parent's corners:
+//! v_I = Σ_k w_kI v_k and W_I = Σ_k w_kI V0_k (the row-sum lumped volumes), one slot per
+//! (node, material) over corner and mid-edge nodes, J̄_k = ¼ Σ_{I∈k} J_s(I). This is the
+//! average-nodal-pressure tetrahedron (Bonet & Burton 1998, LS-DYNA ELFORM 13) on the
+//! sub-tetrahedra, i.e. on the linear mesh of twice the resolution that they form. In
+//! general, with weights w_kI ≥ 0 summing to 1 over I, the small-strain forces are the
+//! variation of Σ_k V0_k Ψ_iso(F_k) + Σ_s W_s U(J_s), J_s = Σ w_kI v_k / Σ w_kI V0_k, for
+//! both spaces. The corner pressure has about 0.18 slots per element for 8
+//! sub-tetrahedra, so the sub-tetrahedra can trade volume among themselves at no
+//! volumetric cost, held by the shear stiffness alone; the all-node pressure has about 1.4
+//! slots per element, the linear mesh's ratio, and holds them as a linear mesh is held. A
+//! linear pressure over the parent is in both spaces, so both balance a hydrostatic field
+//! exactly (tests/solver_fluid_sphere.rs).
+//!
 //! **Volume stabilisation** ([`crate::solver::SolverConfig::tet10_blend`], β ∈ [0, 1]).
 //! The P1 pressure constrains only the slot sums Σ v_i of each (corner node, material),
 //! so the sub-tetrahedra's own volumes may scatter about them at no volumetric cost,
@@ -98,6 +114,17 @@ const DIAGONALS: [([u8; 2], [u8; 4]); 3] = [
     ([6, 8], [4, 5, 9, 7]),
 ];
 
+/// Where the composite element's nodal pressure lives (module doc, "Pressure").
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PressureNodes {
+    /// P1 over the parent: slots at the 4 corners, J̄_k = Σ_i L_ki J_s(i).
+    #[default]
+    Corners,
+    /// P1-iso-P2: slots at all 10 nodes, J̄_k the mean of J_s over sub-tetrahedron k's 4
+    /// nodes (average nodal pressure on the sub-tetrahedra).
+    All,
+}
+
 /// Reference data of one composite element (module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reference {
@@ -109,12 +136,23 @@ pub struct Reference {
     pub v0: [f64; 8],
     /// Parent barycentric coordinates L_k at each sub-tetrahedron's centroid.
     pub lc: [[f64; 4]; 8],
+    /// Pressure weights w_kI of the 10 nodes in each sub-tetrahedron (Σ_I w_kI = 1):
+    /// L_ki at the corners and 0 at the mid-edge nodes ([`PressureNodes::Corners`]), or ¼
+    /// at sub-tetrahedron k's own nodes ([`PressureNodes::All`]).
+    pub pw: [[f64; 10]; 8],
 }
 
 impl Reference {
-    /// The reference data of the element with nodes `x` (m); `Err(k)` names the first
-    /// sub-tetrahedron with a volume ≤ 0 or not finite.
+    /// The reference data of the element with nodes `x` (m) and the corner pressure
+    /// ([`PressureNodes::Corners`]); `Err(k)` names the first sub-tetrahedron with a volume
+    /// ≤ 0 or not finite.
     pub fn new(x: &[[f64; 3]; 10]) -> Result<Self, usize> {
+        Self::with_pressure(x, PressureNodes::Corners)
+    }
+
+    /// The reference data of the element with nodes `x` (m) and its pressure on
+    /// `pressure`; `Err(k)` as [`Self::new`].
+    pub fn with_pressure(x: &[[f64; 3]; 10], pressure: PressureNodes) -> Result<Self, usize> {
         let len2 = |a: u8, b: u8| -> f64 {
             (0..3)
                 .map(|c| (x[a as usize][c] - x[b as usize][c]).powi(2))
@@ -133,6 +171,7 @@ impl Reference {
         let mut b0 = [[[0.0; 3]; 4]; 8];
         let mut v0 = [0.0; 8];
         let mut lc = [[0.0; 4]; 8];
+        let mut pw = [[0.0; 10]; 8];
         for k in 0..8 {
             let mut xs: [[f64; 3]; 4] = sub[k].map(|i| x[i as usize]);
             let (_, mut vol) = tet4::volume_derivatives(&xs);
@@ -154,8 +193,22 @@ impl Reference {
                     lc[k][c] += 0.25 * l[c];
                 }
             }
+            match pressure {
+                PressureNodes::Corners => pw[k][..4].copy_from_slice(&lc[k]),
+                PressureNodes::All => {
+                    for &i in &sub[k] {
+                        pw[k][i as usize] = 0.25;
+                    }
+                }
+            }
         }
-        Ok(Self { sub, b0, v0, lc })
+        Ok(Self {
+            sub,
+            b0,
+            v0,
+            lc,
+            pw,
+        })
     }
 
     /// Reference volume Σ_k V0_k (m³).
@@ -176,9 +229,10 @@ impl Reference {
         m.map(|x| x / total)
     }
 
-    /// Reference corner volume shares W_i = Σ_k L_ki V0_k (m³).
-    pub fn corner_weights(&self) -> [f64; 4] {
-        std::array::from_fn(|i| (0..8).map(|k| self.lc[k][i] * self.v0[k]).sum())
+    /// Reference pressure-node volume shares W_I = Σ_k w_kI V0_k (m³); zero at the
+    /// mid-edge nodes with [`PressureNodes::Corners`].
+    pub fn pressure_weights(&self) -> [f64; 10] {
+        std::array::from_fn(|i| (0..8).map(|k| self.pw[k][i] * self.v0[k]).sum())
     }
 
     /// Volume-averaged reference gradients b_I = Σ_k V0_k B0_kI / V0 (1/m) of the 10
@@ -222,14 +276,14 @@ fn current(sub: &[u8; 4], x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> [[f64; 3]
     })
 }
 
-/// Current corner volume shares v_i = Σ_k L_ki v_k (m³), v_k the current volume of
-/// sub-tetrahedron k, from reference nodes `x0` and displacements `ue` (m).
-pub fn corner_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> [f64; 4] {
-    let mut out = [0.0; 4];
-    for (s, lc) in r.sub.iter().zip(&r.lc) {
+/// Current pressure-node volume shares v_I = Σ_k w_kI v_k (m³), v_k the current volume
+/// of sub-tetrahedron k, from reference nodes `x0` and displacements `ue` (m).
+pub fn pressure_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -> [f64; 10] {
+    let mut out = [0.0; 10];
+    for (s, w) in r.sub.iter().zip(&r.pw) {
         let xs = current(s, x0, ue);
         let v = tet4::volume_derivatives(&xs).1;
-        for (o, l) in out.iter_mut().zip(lc) {
+        for (o, l) in out.iter_mut().zip(w) {
             *o += l * v;
         }
     }
@@ -239,8 +293,9 @@ pub fn corner_volumes(r: &Reference, x0: &[[f64; 3]; 10], ue: &[[f64; 3]; 10]) -
 /// Nodal forces (N, into `out`, 10 blocks) of one composite element (module doc) from its
 /// reference data `r`, reference nodes `x0` (m), nodal displacements `ue` (m) and
 /// velocities `ve` (m/s), the material `mat` with its step factors, the 8 point states
-/// (`corner` for sub-tetrahedra 0–3, `inner` for 4–7) and the corner volume ratios
-/// of its slots with the volume stabilisation β, `corner_j = Some((J_s, β))` (`None`:
+/// (`corner` for sub-tetrahedra 0–3, `inner` for 4–7) and the volume ratios of its
+/// pressure-node slots (all 10 entries; the mid-edge ones unused with
+/// [`PressureNodes::Corners`]) with the volume stabilisation β, `corner_j = Some((J_s, β))` (`None`:
 /// each sub-tetrahedron at its own J, plain kinematics for a material that does not admit
 /// F-bar, [`Solid::admits_f_bar`]); `bulk(ε̇_v, V)` gives
 /// the bulk-viscous pressure q (Pa) and dissipation (J) of a sub-tetrahedron with volume rate ε̇_v (1/s) and volume V (m³). An
@@ -256,7 +311,7 @@ pub fn element_forces<B>(
     step: &StepFactors,
     corner: &mut [PointState; 4],
     inner: &mut [PointState; 4],
-    corner_j: Option<(&[f64; 4], f64)>,
+    corner_j: Option<(&[f64; 10], f64)>,
     bulk: B,
     out: &mut [[f64; 3]],
 ) -> super::tet10::ElementEval
@@ -278,8 +333,7 @@ where
         jk[k] = v / r.v0[k];
         jb[k] = match corner_j {
             Some((c, beta)) => {
-                let l = &r.lc[k];
-                let nodal = l[0] * c[0] + l[1] * c[1] + l[2] * c[2] + l[3] * c[3];
+                let nodal: f64 = r.pw[k].iter().zip(c).map(|(w, j)| w * j).sum();
                 nodal + beta * (jk[k] - nodal)
             }
             None => jk[k],
@@ -392,8 +446,14 @@ mod tests {
         for mi in &m[..4] {
             assert!((mi - 1.0 / 32.0).abs() < 1e-14, "{m:?}");
         }
-        let w = r.corner_weights();
+        let w = r.pressure_weights();
         assert!((w.iter().sum::<f64>() - v).abs() < 1e-14 * v);
+        assert!(w[4..].iter().all(|&wi| wi == 0.0));
+        // All-node pressure: the weights are the row-sum lumped volumes.
+        let a = Reference::with_pressure(&x, PressureNodes::All).unwrap();
+        for (wi, mi) in a.pressure_weights().iter().zip(a.mass_fractions()) {
+            assert!((wi - mi * v).abs() < 1e-14 * v);
+        }
         // Every sub-tetrahedron's centroid from its coordinates L_k matches the geometry.
         for k in 0..8 {
             let xc: [f64; 3] = std::array::from_fn(|d| {
@@ -440,7 +500,7 @@ mod tests {
         ue[5] = [-2e-3, 1e-3, 3e-3];
         let ve = [[0.0; 3]; 10];
         let step = mat.step_factors(1e-7);
-        let run = |cj: Option<(&[f64; 4], f64)>| {
+        let run = |cj: Option<(&[f64; 10], f64)>| {
             let mut corner: [PointState; 4] = Default::default();
             let mut inner: [PointState; 4] = Default::default();
             let mut out = [[0.0; 3]; 10];
@@ -459,7 +519,7 @@ mod tests {
             );
             out
         };
-        let c = [1.0; 4];
+        let c = [1.0; 10];
         let plain = run(None);
         assert_eq!(run(Some((&c, 1.0))), plain);
         let pure = run(Some((&c, 0.0)));
@@ -477,17 +537,20 @@ mod tests {
         assert!(diff > 1.0, "the blend must change something: {diff}");
     }
 
-    /// Under a uniform dilatation the corner volumes are J W_i.
+    /// Under a uniform dilatation the pressure-node volumes are J W_I, for both pressure
+    /// spaces.
     #[test]
-    fn corner_volumes_of_a_uniform_dilatation() {
+    fn pressure_volumes_of_a_uniform_dilatation() {
         let x = shape();
-        let r = Reference::new(&x).unwrap();
-        let eps = 0.02;
-        let ue = x.map(|p| p.map(|c| eps * c));
-        let v = corner_volumes(&r, &x, &ue);
-        let j = (1.0 + eps).powi(3);
-        for (vi, wi) in v.iter().zip(r.corner_weights()) {
-            assert!((vi - j * wi).abs() < 1e-13 * r.volume(), "{v:?}");
+        for pressure in [PressureNodes::Corners, PressureNodes::All] {
+            let r = Reference::with_pressure(&x, pressure).unwrap();
+            let eps = 0.02;
+            let ue = x.map(|p| p.map(|c| eps * c));
+            let v = pressure_volumes(&r, &x, &ue);
+            let j = (1.0 + eps).powi(3);
+            for (vi, wi) in v.iter().zip(r.pressure_weights()) {
+                assert!((vi - j * wi).abs() < 1e-13 * r.volume(), "{v:?}");
+            }
         }
     }
 }
