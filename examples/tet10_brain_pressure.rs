@@ -14,8 +14,10 @@
 //! sensors' tracker reading against the solver's own element stresses −tr σ / 3 after
 //! stepping the same case by hand.
 //!
-//! Last measured (element size 6 mm, 1 thread, 1764 elements), T = 0.2 ms, from 40 µs on:
-//! linear 0.99–1.07; quadratic with the default composite tet10 0.95–1.10; both momenta
+//! Last measured (element size 6 mm, 1764 elements), T = 0.2 ms, from 40 µs on: linear
+//! 0.98–1.09; quadratic with the default tet10 (composite, nodal pressure on all 10 nodes)
+//! 1.01–1.11, with the corner-pressure composite (`Tet10Formulation::Composite`, measured
+//! earlier) 0.95–1.10; both momenta
 //! equal the impulse to 0.3 %, and the tracker reads exactly the solver's −tr σ / 3. With
 //! the P2/P0 tet10 (the default before the composite element, commit 4ecff32) the
 //! quadratic brain read 0.64–0.69, and with `--duration 2` (T = 2 ms, to 1 ms) 0.656 at

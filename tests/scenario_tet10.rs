@@ -408,7 +408,8 @@ fn linear_brain_pressure_gradient_is_rho_a_l() {
     brain_gradient_follows_the_push(&[]);
 }
 
-/// Every element quadratic (the default composite tet10): the gradient follows the push
+/// Every element quadratic (the default tet10, composite with the nodal pressure on all
+/// 10 nodes): the gradient follows the push
 /// as on the linear mesh (the P2/P0 element read two thirds of it here, its lumped inertia
 /// partly carried by the shear stiffness: tests/solver_fluid_sphere.rs).
 #[test]

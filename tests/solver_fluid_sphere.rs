@@ -257,7 +257,8 @@ fn tet4_sphere_carries_rho_a() {
     }
 }
 
-/// Quadratic tetrahedra, the default composite formulation: like the linear elements it
+/// Quadratic tetrahedra, the composite formulation with the corner pressure: like the
+/// linear elements it
 /// follows the ramp from 0.2 ms on, and the linear hydrostatic field is reproduced
 /// exactly (no scatter).
 #[test]
@@ -272,8 +273,8 @@ fn tet10_composite_sphere_carries_rho_a() {
     }
 }
 
-/// Quadratic tetrahedra, the composite with its pressure on all 10 nodes: the same, with
-/// the average-nodal-pressure scatter of linear tetrahedra.
+/// Quadratic tetrahedra, the default composite with its pressure on all 10 nodes: the
+/// same (a linear pressure is in its pressure space too).
 #[test]
 fn tet10_composite_nodal_sphere_carries_rho_a() {
     let f = accelerated_sphere(
