@@ -379,48 +379,29 @@ fn near_incompressible_lame_cylinder_tet10_does_not_lock() {
         f10.clone(),
         Tet10Formulation::NodalPressure,
     );
-    let (c, c_avg, c_rms, c_crms) = lame_solve(
-        solver_mesh(&coarse, 0),
-        f10.clone(),
-        Tet10Formulation::Composite,
-    );
-    let (a, a_avg, a_rms, a_crms) = lame_solve(
-        solver_mesh(&coarse, 0),
-        f10,
-        Tet10Formulation::CompositeNodal,
-    );
-    println!(
-        "Lamé cylinder, tet10 composite nodal (4×8): {a:.6e} ({:+.2} %), element mean stress / \
-         exact: mean {a_avg:.3} RMS dev {:.1} % (cell averages {:.1} %)",
-        100.0 * (a / ur - 1.0),
-        100.0 * a_rms,
-        100.0 * a_crms
-    );
-    assert!(
-        (a / ur - 1.0).abs() < 0.03,
-        "tet10 composite nodal {a} vs exact {ur}"
-    );
-    assert!(
-        (a_avg - 1.0).abs() < 0.05,
-        "tet10 composite nodal mean {a_avg}"
-    );
-    assert!(
-        a_crms < 0.05,
-        "tet10 composite nodal cell averages {a_crms}"
-    );
-    println!(
-        "Lamé cylinder, tet10 composite (4×8): {c:.6e} ({:+.2} %), element mean stress / \
-         exact: mean {c_avg:.3} RMS dev {:.1} % (cell averages {:.1} %)",
-        100.0 * (c / ur - 1.0),
-        100.0 * c_rms,
-        100.0 * c_crms
-    );
-    assert!(
-        (c / ur - 1.0).abs() < 0.03,
-        "tet10 composite {c} vs exact {ur}"
-    );
-    assert!((c_avg - 1.0).abs() < 0.05, "tet10 composite mean {c_avg}");
-    assert!(c_crms < 0.05, "tet10 composite cell averages {c_crms}");
+    // The composite with the corner pressure, then with the pressure on all 10 nodes.
+    let mut composite = Vec::new();
+    for (name, f) in [
+        ("composite", Tet10Formulation::Composite),
+        ("composite nodal", Tet10Formulation::CompositeNodal),
+    ] {
+        let (c, c_avg, c_rms, c_crms) = lame_solve(solver_mesh(&coarse, 0), f10.clone(), f);
+        println!(
+            "Lamé cylinder, tet10 {name} (4×8): {c:.6e} ({:+.2} %), element mean stress / \
+             exact: mean {c_avg:.3} RMS dev {:.1} % (cell averages {:.1} %)",
+            100.0 * (c / ur - 1.0),
+            100.0 * c_rms,
+            100.0 * c_crms
+        );
+        assert!(
+            (c / ur - 1.0).abs() < 0.03,
+            "tet10 {name} {c} vs exact {ur}"
+        );
+        assert!((c_avg - 1.0).abs() < 0.05, "tet10 {name} mean {c_avg}");
+        assert!(c_crms < 0.05, "tet10 {name} cell averages {c_crms}");
+        composite.push((c, c_rms));
+    }
+    let (c, c_rms) = composite[0];
     // The composite's volume stabilisation β (SolverConfig::tet10_blend) puts β K on each
     // sub-tetrahedron's own volume: β K = 2.6 G costs little, β K = 26 G locks and
     // scatters the element pressures (why the default is β = 0).

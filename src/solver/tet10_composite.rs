@@ -63,14 +63,16 @@
 //! pure mixed method. Measured (tests/solver_tet10.rs, Lamé cylinder at K/G = 26 000,
 //! 4 × 8 cells): inner-wall displacement −2.61 % (β = 0), −2.95 % (β = 1e−4, β K = 2.6 G),
 //! −5.96 % (β = 1e−3, 26 G), with the element-pressure scatter 14 %, 25 %, 109 % of the
-//! exact value. On the paper's 6 mm mixed Nahum mesh a frontal grey-matter element whose
-//! corner is shared with the skull (no CSF between them at that node) loses volume as the
-//! brain moves against the skull, and its step falls; β = 1e−3 halves that fall (stable
-//! step 0.50 µs instead of 0.38 µs at 1.9 ms) but does not stop it, because the distortion
-//! is driven by the relative motion. Variable mass scaling
+//! exact value. On the paper's 6 mm mixed Nahum mesh with the corner pressure, a frontal
+//! grey-matter element whose corner is shared with the skull (no CSF between them at that
+//! node) loses volume as the brain moves against the skull, and its step falls; β = 1e−3
+//! halves that fall (stable step 0.50 µs instead of 0.38 µs at 1.9 ms) but does not stop
+//! it, because the distortion is driven by the relative motion. Variable mass scaling
 //! ([`crate::solver::MassScaling::variable`]) keeps that run's step, but its composite
 //! elements, CSF most of all, keep losing volume (the added mass rises from 1.09 % to
-//! 2.42 % by 4.15 ms), which the linear mesh of the same head does not do.
+//! 2.42 % by 4.15 ms, and a frontal-sinus tetrahedron next to them inverts). With the
+//! pressure on all 10 nodes ([`PressureNodes::All`], β = 0) the same run holds: the added
+//! mass goes from 1.092 % to 1.104 % at 3.1 ms and 1.123 % at 8 ms (CSF 2.0 g in all).
 //!
 //! **Mass and step.** Row-sum lumping over the sub-tetrahedra, ρ V0_k / 4 to each of
 //! their nodes (corners get m/32; mid-edge nodes m/16 from the corner sub-tetrahedra plus
