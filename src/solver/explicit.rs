@@ -1290,10 +1290,7 @@ impl Model {
         );
         // P2/P1 and composite slots: one per (pressure node, material) pair of the
         // quadratic tetrahedra (the corners, or all 10 nodes with the all-node composite).
-        let pressure_nodes = match config.tet10 {
-            Tet10Formulation::CompositeNodal => 10,
-            _ => 4,
-        };
+        let pressure_nodes = config.tet10.pressure_nodes().count();
         let slots10 = CornerSlots::<10>::new(
             mesh.tet10.iter().enumerate().flat_map(|(e, conn)| {
                 let m = mesh.tet10_material[e];

@@ -127,6 +127,16 @@ pub enum PressureNodes {
     All,
 }
 
+impl PressureNodes {
+    /// Local nodes 0..count carry the pressure (4 corners, or all 10).
+    pub fn count(self) -> usize {
+        match self {
+            Self::Corners => 4,
+            Self::All => 10,
+        }
+    }
+}
+
 /// Reference data of one composite element (module doc).
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct Reference {
